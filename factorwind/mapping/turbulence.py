@@ -15,11 +15,17 @@ reads ``wind(position) + e(t)``.  The map then explains with ``e`` what
 changes along the track but not across neighbouring lines.
 
 Defaults follow the MIL-F-8785C low-altitude (Dryden) turbulence model at
-the data's median height h, with the wind at 6.1 m scaled from the data's
-mean horizontal wind by a logarithmic profile (roughness length
-:data:`ROUGHNESS`), and τ = L / V with V the median speed of the vehicle
-through the air: σ_w = 0.1 W₂₀, σ_u = σ_w / (0.177 + 0.000823 h_ft)^0.4,
-L_u = h / (0.177 + 0.000823 h_ft)^1.2, L_w = h.
+the data's median height h, and τ = L / V with V the median speed of the
+vehicle through the air: σ_w = 0.1 W₂₀, σ_u = σ_w / (0.177 + 0.000823 h_ft)^0.4,
+L_u = h / (0.177 + 0.000823 h_ft)^1.2, L_w = h.  W₂₀, the wind at 6.1 m, is
+the mean horizontal wind of the lowest :data:`LOW_FRACTION` of the estimates
+(by height) scaled to 6.1 m from their median height by a logarithmic
+profile (roughness length :data:`ROUGHNESS`): the shortest extrapolation
+the data allow.  Scaling the mean wind of all the data from the median
+height instead assumes the log profile holds across the flown heights; on
+the simulated survey, whose shear layer (2 → 5 m/s between 10 and 20 m) it
+does not, that gave σ_u 0.52 m/s for the simulator's 0.37 and a map σ about
+1.4× too large (``docs/mapping.md``).
 """
 
 from __future__ import annotations
@@ -33,6 +39,8 @@ from factorwind.sim.wind import dryden_low_altitude
 
 ROUGHNESS = 0.05
 """m: surface roughness length of the log wind profile (short grass, open field)."""
+LOW_FRACTION = 0.1
+"""The share of the estimates, lowest first, whose mean wind sets W₂₀."""
 MIN_AIRSPEED = 0.5
 """m/s: the slowest speed at which turbulence is taken to pass the vehicle."""
 
@@ -68,9 +76,12 @@ class Turbulence:
 
 def dryden_defaults(position_ned: np.ndarray, wind_ned: np.ndarray, velocity_ned: np.ndarray) -> Turbulence:
     """Default :class:`Turbulence` of samples (N, 3): position m, wind and velocity m/s, NED."""
-    height = max(float(np.median(-position_ned[:, 2])), 1.0)
-    mean_wind = float(np.hypot(*np.mean(wind_ned[:, :2], axis=0)))
-    w20 = mean_wind * math.log(6.1 / ROUGHNESS) / math.log(max(height, 2 * ROUGHNESS) / ROUGHNESS)
+    heights = -position_ned[:, 2]
+    height = max(float(np.median(heights)), 1.0)
+    low = heights <= np.quantile(heights, LOW_FRACTION)
+    low_height = max(float(np.median(heights[low])), 2 * ROUGHNESS)
+    low_wind = float(np.hypot(*np.mean(wind_ned[low, :2], axis=0)))
+    w20 = low_wind * math.log(6.1 / ROUGHNESS) / math.log(low_height / ROUGHNESS)
     sigma, length = dryden_low_altitude(height, w20)
     airspeed = max(float(np.median(np.linalg.norm(velocity_ned - wind_ned, axis=1))), MIN_AIRSPEED)
     return Turbulence(float(sigma[0]), float(sigma[2]), float(length[0] / airspeed), float(length[2] / airspeed))
