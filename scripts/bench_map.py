@@ -3,6 +3,7 @@
     python scripts/bench_map.py speed                 # grid size / flight length scaling
     python scripts/bench_map.py marginals             # Bayes-tree recursion vs gtsam.Marginals
     python scripts/bench_map.py accuracy --seeds 3 4  # RMSE and 2σ coverage against the true field
+    python scripts/bench_map.py pipeline --seeds 3 4 5  # the same through calibrate → estimate → map
 
 ``speed``: the survey's estimates (kinematic reference, 10 Hz, thinned to
 5 Hz) mapped on N × N × 5 grids over the survey box and for several flight
@@ -14,7 +15,14 @@ sample of keys), and the largest difference to gtsam.Marginals.
 ``accuracy``: per seed, the map of the full survey with its turbulence
 (defaults) and of its steady field alone (shared error off) against the
 field's mean; with ``--simulate`` the positions and wind come from the full
-6-DoF simulation instead of the kinematic reference.
+6-DoF simulation instead of the kinematic reference.  ``pipeline``: the real
+chain (:mod:`factorwind.mapping.pipeline`): calibrate on a simulated
+``paper-training`` flight of generic-quad-x, simulate the survey per seed,
+estimate it (``--methods``, with the calibration), map the estimates with the
+defaults and score them; for comparison the maps of the wind the vehicle felt
+(noiseless: what turbulence and the map model alone leave) with the default
+and with the simulator's own turbulence σ, τ, and of the mean field at the
+vehicle (shared error off: the map model alone).
 """
 
 from __future__ import annotations
@@ -150,6 +158,55 @@ def accuracy(args) -> None:
             )
 
 
+def _sigma_columns(m) -> str:
+    sig = {b[0]: np.mean(b[3][:2]) for b in m["sigma_by_distance"]}
+    return " / ".join(f"{sig.get(d, np.nan):.2f}" for d in (0.0, 2.0, 5.0))
+
+
+def _simulator_turbulence() -> Turbulence:
+    """The survey scenario's own Dryden σ, τ (factorwind.sim.scenarios.survey_wind): an oracle."""
+    from factorwind.sim.scenarios import SURVEY_SPEED
+    from factorwind.sim.wind import dryden_low_altitude
+
+    sigma, length = dryden_low_altitude(15.0, 2.0)
+    return Turbulence(float(sigma[0]), float(sigma[2]), length[0] / SURVEY_SPEED, length[2] / SURVEY_SPEED)
+
+
+def pipeline(args) -> None:
+    from factorwind.mapping.pipeline import calibrate_vehicle, estimate_survey, score
+    from factorwind.sim import simulate
+
+    tic = time.perf_counter()
+    cal = calibrate_vehicle(args.train_seed, args.train_duration)
+    print(
+        f"calibration: paper-training, generic-quad-x, seed {args.train_seed}, {args.train_duration:g} s "
+        f"({time.perf_counter() - tic:.0f} s)\n"
+    )
+    print(
+        "| seed | input | map RMSE N / E / D m/s | 2σ coverage (N / E / D) | σ_N,E at data / 2–5 / 5–10 m | "
+        "estimate RMSE N / E / D vs felt, coverage |\n|---|---|---|---|---|---|"
+    )
+
+    def row(seed, label, m, est=""):
+        axes = " / ".join(f"{c:.2f}" for c in m["coverage_2sigma_axes"])
+        rmse = " / ".join(f"{r:.3f}" for r in m["rmse"])
+        print(f"| {seed} | {label} | {rmse} | {m['coverage_2sigma']:.3f} ({axes}) | {_sigma_columns(m)} | {est} |",
+              flush=True)
+
+    for seed in args.seeds:
+        flight = simulate("survey", seed=seed, duration=args.duration).flight()
+        run = None
+        for method in args.methods:
+            run = estimate_survey(seed, cal, method, flight=flight)
+            e = run.estimator
+            est = (" / ".join(f"{r:.2f}" for r in e["rmse"]) + ", "
+                   + " / ".join(f"{c:.2f}" for c in e["coverage_2sigma"]))
+            row(seed, f"estimate ({method}), defaults", score(run.samples)[1], est)
+        row(seed, "felt wind, defaults", score(run.felt)[1])
+        row(seed, "felt wind, simulator's σ, τ", score(run.felt, MapConfig(turbulence=_simulator_turbulence()))[1])
+        row(seed, "mean field at the vehicle, shared error off", score(run.steady, MapConfig(turbulence=OFF))[1])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
@@ -162,8 +219,14 @@ def main() -> None:
     p = sub.add_parser("accuracy", help="RMSE and 2σ coverage against the survey's field")
     p.add_argument("--seeds", type=int, nargs="+", default=[3, 4])
     p.add_argument("--simulate", action="store_true", help="fly the full 6-DoF simulation (~1 min)")
+    p = sub.add_parser("pipeline", help="calibrate, simulate, estimate, map and score (the real chain)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[3, 4, 5], help="survey seeds (1-2 were tuned on)")
+    p.add_argument("--methods", nargs="+", default=["online", "smooth"], help="estimator methods")
+    p.add_argument("--train-seed", type=int, default=7)
+    p.add_argument("--train-duration", type=float, default=300.0, help="calibration flight, s")
+    p.add_argument("--duration", type=float, default=None, help="survey length, s (default: the whole 600 s)")
     args = parser.parse_args()
-    {"speed": speed, "marginals": marginals, "accuracy": accuracy}[args.what](args)
+    {"speed": speed, "marginals": marginals, "accuracy": accuracy, "pipeline": pipeline}[args.what](args)
 
 
 if __name__ == "__main__":
