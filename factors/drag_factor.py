@@ -94,13 +94,27 @@ def drag_residual(wind, bias, A, b, R_bn, velocity_ned, quad_coef):
     A W − b is the interval mean of the linear model (eq. 15) minus the observed
     force, β the body-frame force bias (zeros when not estimated).
     """
-    r, J = np.empty(3), np.empty((3, 3))
-    _drag_kernel(np.asarray(wind, float), np.asarray(bias, float), A, b, R_bn, velocity_ned, quad_coef, r, J)
+    r, J, _ = drag_residual_with_parameters(wind, bias, np.ones(3), quad_coef, A, b, np.zeros(3), R_bn, velocity_ned)
     return r, J
 
 
+def drag_residual_with_parameters(wind, bias, scale, quad_coef, A, b, force_obs, R_bn, velocity_ned):
+    """Residual (3,) N with drag parameters, ∂/∂wind (3,3) and ∂/∂[scale, quad_coef] (3,6).
+
+    r = s ⊙ (A W − b + f_obs) − f_obs + β + q(v̄; c):  the linear model
+    A W − b + f_obs (eq. 15, interval mean) scaled per body axis by s, the
+    airframe drag q = −c ⊙ v̄‖v̄‖ with c = ½ ρ C_D S (N s²/m²) per body axis.
+    With s = 1 this is :func:`drag_residual` (``force_obs`` then drops out).
+    """
+    r, J, Jp = np.empty(3), np.empty((3, 3)), np.zeros((3, 6))
+    _drag_kernel(np.asarray(wind, float), np.asarray(bias, float), np.asarray(scale, float),
+                 np.asarray(quad_coef, float), np.asarray(A, float), np.asarray(b, float),
+                 np.asarray(force_obs, float), np.asarray(R_bn, float), np.asarray(velocity_ned, float), r, J, Jp)
+    return r, J, Jp
+
+
 @njit(cache=True)
-def _drag_kernel(wind, bias, A, b, R, vel, c, r, J):
+def _drag_kernel(wind, bias, s, c, A, b, u, R, vel, r, J, Jp):
     # the same model as quadratic_drag / quadratic_drag_jacobian, compiled for the factor's hot path
     v = np.empty(3)
     for i in range(3):
@@ -108,34 +122,54 @@ def _drag_kernel(wind, bias, A, b, R, vel, c, r, J):
     n = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
     dq = np.zeros((3, 3))  # ∂q/∂v = −diag(c)(‖v‖ I + v vᵀ/‖v‖)
     for i in range(3):
-        r[i] = A[i, 0] * wind[0] + A[i, 1] * wind[1] + A[i, 2] * wind[2] - b[i] + bias[i] - c[i] * v[i] * n
+        lin = A[i, 0] * wind[0] + A[i, 1] * wind[1] + A[i, 2] * wind[2] - b[i] + u[i]
+        r[i] = s[i] * lin - u[i] + bias[i] - c[i] * v[i] * n
+        Jp[i, i] = lin
+        Jp[i, 3 + i] = -v[i] * n
         for k in range(3):
             dq[i, k] = -c[i] * ((n if i == k else 0.0) + (v[i] * v[k] / n if n > 1e-9 else 0.0))
     for i in range(3):
         for k in range(3):
             # ∂v/∂W = −Rᵀ, so ∂q/∂W = −dq Rᵀ
-            J[i, k] = A[i, k] - (dq[i, 0] * R[k, 0] + dq[i, 1] * R[k, 1] + dq[i, 2] * R[k, 2])
+            J[i, k] = s[i] * A[i, k] - (dq[i, 0] * R[k, 0] + dq[i, 1] * R[k, 1] + dq[i, 2] * R[k, 2])
 
 
-def drag_force_factor(wind_key, A, b, R_bn, velocity_ned, quad_coef, sigmas, bias_key=None):
-    """CustomFactor for linear + quadratic drag on W (and a force-bias vector); never raises."""
+def drag_force_factor(wind_key, A, b, R_bn, velocity_ned, quad_coef, sigmas, bias_key=None, params_key=None,
+                      force_obs=None):
+    """CustomFactor for linear + quadratic drag on W, a force bias and drag parameters; never raises.
+
+    ``params_key``: a 6-vector [s_x, s_y, s_z, c_x, c_y, c_z] (per-axis scale of
+    the linear model, quadratic coefficients N s²/m²) estimated with the wind;
+    it replaces ``quad_coef`` and needs ``force_obs`` (3,) N, the observed force.
+    """
     A, b, R_bn = np.asarray(A, float), np.asarray(b, float), np.asarray(R_bn, float)
     velocity_ned, quad_coef = np.asarray(velocity_ned, float), np.asarray(quad_coef, float)
-    keys = [wind_key] if bias_key is None else [wind_key, bias_key]
-    zero = np.zeros(3)
+    force_obs = np.zeros(3) if force_obs is None else np.asarray(force_obs, float)
+    keys = [wind_key] + ([] if bias_key is None else [bias_key]) + ([] if params_key is None else [params_key])
+    zero, one = np.zeros(3), np.ones(3)
 
     def error(this, values, jacobians):
         try:
             bias = zero if bias_key is None else values.atVector(bias_key)
-            e, J = drag_residual(values.atVector(wind_key), bias, A, b, R_bn, velocity_ned, quad_coef)
-            if not math.isfinite(e.sum() + J.sum()):
+            if params_key is None:
+                scale, coef = one, quad_coef
+            else:
+                p = values.atVector(params_key)
+                scale, coef = p[:3], p[3:]
+            e, J, Jp = drag_residual_with_parameters(values.atVector(wind_key), bias, scale, coef, A, b, force_obs,
+                                                     R_bn, velocity_ned)
+            if not math.isfinite(e.sum() + J.sum() + Jp.sum()):
                 raise FloatingPointError
         except Exception:
-            e, J = np.zeros(3), np.zeros((3, 3))
+            e, J, Jp = np.zeros(3), np.zeros((3, 3)), np.zeros((3, 6))
         if jacobians is not None:
             jacobians[0] = J
+            i = 1
             if bias_key is not None:
-                jacobians[1] = np.eye(3)
+                jacobians[i] = np.eye(3)
+                i += 1
+            if params_key is not None:
+                jacobians[i] = Jp
         return e
 
     return gtsam.CustomFactor(gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, float)), keys, error)

@@ -217,3 +217,57 @@ def test_linear_plus_quadratic_drag_factor():
     v.insert(W(0), wind)
     v.insert(1, bias)
     assert fac.error(v) == pytest.approx(0.0, abs=1e-20)
+
+
+def test_drag_parameter_jacobians_match_finite_differences():
+    from factors.drag_factor import drag_force_factor, drag_residual, drag_residual_with_parameters
+
+    R = Rotation.from_rotvec([0.1, -0.05, 2.0]).as_matrix()
+    vel = np.array([2.0, -1.0, 0.3])
+    D = np.diag([-1.5e-4, -1.2e-4, -0.5e-4])
+    f_obs = np.array([-1.1, 0.4, -0.3])
+    _, A, b = linear_drag_factor(W(0), R, vel, 2400.0, f_obs, D, np.ones(3))
+    wind, bias = np.array([4.0, 1.0, -0.5]), np.array([0.03, -0.01, 0.0])
+    scale, coef = np.array([1.2, 0.9, 1.1]), np.array([0.012, 0.015, 0.03])
+    r, J, Jp = drag_residual_with_parameters(wind, bias, scale, coef, A, b, f_obs, R, vel)
+    # closed form: s ⊙ (A W − b + f) − f + β − c ⊙ v‖v‖
+    vb = R.T @ (vel - wind)
+    np.testing.assert_allclose(r, scale * (A @ wind - b + f_obs) - f_obs + bias - coef * vb * np.linalg.norm(vb))
+    # unit scale reduces to the plain residual
+    r1, J1 = drag_residual(wind, bias, A, b, R, vel, coef)
+    r2, J2, _ = drag_residual_with_parameters(wind, bias, np.ones(3), coef, A, b, f_obs, R, vel)
+    np.testing.assert_allclose(r1, r2, atol=1e-12)
+    np.testing.assert_allclose(J1, J2, atol=1e-12)
+    h = 1e-6
+    p = np.concatenate([scale, coef])
+    for j in range(3):
+        dw = np.zeros(3)
+        dw[j] = h
+        fd = (drag_residual_with_parameters(wind + dw, bias, scale, coef, A, b, f_obs, R, vel)[0]
+              - drag_residual_with_parameters(wind - dw, bias, scale, coef, A, b, f_obs, R, vel)[0]) / (2 * h)
+        np.testing.assert_allclose(J[:, j], fd, atol=1e-7)
+    for j in range(6):
+        dp = np.zeros(6)
+        dp[j] = h
+        plus, minus = p + dp, p - dp
+        fd = (drag_residual_with_parameters(wind, bias, plus[:3], plus[3:], A, b, f_obs, R, vel)[0]
+              - drag_residual_with_parameters(wind, bias, minus[:3], minus[3:], A, b, f_obs, R, vel)[0]) / (2 * h)
+        np.testing.assert_allclose(Jp[:, j], fd, atol=1e-7)
+    # the GTSAM factor: its error and linearisation agree with the residual and Jacobians
+    sig = np.array([0.1, 0.2, 0.5])
+    fac = drag_force_factor(W(0), A, b, R, vel, np.zeros(3), sig, bias_key=1, params_key=2, force_obs=f_obs)
+    v = gtsam.Values()
+    v.insert(W(0), wind)
+    v.insert(1, bias)
+    v.insert(2, p)
+    assert fac.error(v) == pytest.approx(0.5 * np.sum((r / sig) ** 2), rel=1e-10)
+    Ab = fac.linearize(v).jacobian()[0]
+    np.testing.assert_allclose(Ab[:, :3], J / sig[:, None], atol=1e-9)
+    np.testing.assert_allclose(Ab[:, 3:6], np.diag(1 / sig), atol=1e-9)
+    np.testing.assert_allclose(Ab[:, 6:12], Jp / sig[:, None], atol=1e-9)
+    # a failing evaluation returns zeros instead of raising
+    bad = gtsam.Values()
+    bad.insert(W(0), np.full(3, np.nan))
+    bad.insert(1, bias)
+    bad.insert(2, p)
+    assert fac.error(bad) == 0.0
