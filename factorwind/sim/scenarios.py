@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -161,6 +161,59 @@ def _gusts(t, rng, vehicle):
     return ScenarioSetup(wind, ref)
 
 
+CALIBRATION_CENTRE = (0.0, 0.0, -6.0)  # m NED: room to climb and descend
+CALIBRATION_LEG = 10.0  # m, half-length of the horizontal legs through the centre
+CALIBRATION_SPEED = 3.0  # m/s along the horizontal legs
+CALIBRATION_CLIMB = 3.0  # m, half-height of the vertical leg
+CALIBRATION_CLIMB_SPEED = 1.0  # m/s, climb and descent rate (well clear of the vortex ring state)
+CALIBRATION_YAW_RATE = 0.15  # rad/s
+CALIBRATION_ACCEL = 1.5  # m/s²
+
+
+def calibration_waypoints(duration):
+    """(points (K, 3) NED m, speed per leg (K − 1,) m/s): legs through the centre, repeated.
+
+    One cycle: back and forth along two horizontal directions at
+    ``CALIBRATION_SPEED``, up and down at ``CALIBRATION_CLIMB_SPEED``, the
+    other two directions, up and down again (headings 0°, 45°, 90°, 135°).
+    """
+    centre = np.asarray(CALIBRATION_CENTRE)
+    points, speeds = [centre], []
+
+    def add(offset, speed):
+        points.extend([centre + offset, centre - offset, centre])
+        speeds.extend([speed] * 3)
+
+    while trajectory.duration_of_waypoints(points, speed=np.array(speeds), accel=CALIBRATION_ACCEL) < duration:
+        for pair in ((0.0, 45.0), (90.0, 135.0)):
+            for heading in np.radians(pair):
+                add(CALIBRATION_LEG * np.array([math.cos(heading), math.sin(heading), 0.0]), CALIBRATION_SPEED)
+            add(np.array([0.0, 0.0, -CALIBRATION_CLIMB]), CALIBRATION_CLIMB_SPEED)
+    return np.array(points), np.array(speeds)
+
+
+def _calibration_legs(t, rng, vehicle):
+    """The paper-training wind sequence, flown as legs while yawing slowly.
+
+    Ground motion is what makes the drag parameters and the figure of merit
+    observable without wind truth: the wind cannot follow the vehicle's
+    velocity changes.  Horizontal legs separate the drag scale from the
+    horizontal wind; climbs and descents separate the rotors' common power
+    gain from the vertical wind (in a hover flight both trade with the wind).
+    """
+    rng_schedule, rng_turbulence = rng.spawn(2)
+    v_h = _hover_induced_velocity(vehicle)
+    times, winds, ramps, _ = windeee_sequence(
+        rng_schedule, float(t[-1]), v_h, hold=(20.0, 40.0), ramp=(3.0, 6.0), calm=10.0, horizontal_max=6.0
+    )
+    wind = CompositeWind(ScheduledWind(times, winds, ramps), _tunnel_turbulence(t, rng_turbulence))
+    points, speeds = calibration_waypoints(float(t[-1]))
+    ref = trajectory.waypoints(t, points, speed=speeds, accel=CALIBRATION_ACCEL)
+    yaw_rate = np.full(len(t), CALIBRATION_YAW_RATE)
+    ref = replace(ref, yaw=trajectory._yaw_from_rate(t, yaw_rate, 0.0), yaw_rate=yaw_rate)
+    return ScenarioSetup(wind, ref)
+
+
 def _hover_no_yaw(t, rng, vehicle):
     """Constant 5 m/s horizontal wind towards north, fixed heading."""
     return ScenarioSetup(ConstantWind([5.0, 0.0, 0.0]), trajectory.hover(t, HOVER_POSITION))
@@ -237,6 +290,13 @@ SCENARIOS: dict[str, Scenario] = {
             "tomic2016-hexa",
             120.0,
             _hover_no_yaw,
+        ),
+        Scenario(
+            "calibration-legs",
+            "legs at 3 m/s in four directions and 1 m/s climbs, yawing, paper-like winds",
+            "tomic2016-hexa",
+            300.0,
+            _calibration_legs,
         ),
         Scenario(
             "survey",

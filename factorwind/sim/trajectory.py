@@ -51,6 +51,8 @@ def hover(t, position, *, yaw0=0.0, rate_times=(0.0,), rates=(0.0,), rate_ramps=
 def waypoints(t, points, *, speed, accel, yaw=0.0):
     """Fly straight legs through ``points`` (K, 3) NED m, stopping at each; constant ``yaw``.
 
+    ``speed`` (m/s) is one number or one per leg (K − 1,).
+
     Every leg has a trapezoidal speed profile: accelerate at ``accel`` m/s²
     to ``speed`` m/s, cruise, decelerate to rest at the next point (a
     triangle profile on legs too short to reach ``speed``).  After the last
@@ -61,6 +63,7 @@ def waypoints(t, points, *, speed, accel, yaw=0.0):
     legs = np.diff(pts, axis=0)
     length = np.linalg.norm(legs, axis=1)
     keep = length > 0
+    speed = np.broadcast_to(np.asarray(speed, dtype=float), length.shape)[keep]
     pts = np.vstack([pts[:1], pts[1:][keep]])
     legs, length = legs[keep], length[keep]
     direction = legs / length[:, None]
@@ -96,6 +99,7 @@ def waypoints(t, points, *, speed, accel, yaw=0.0):
 def duration_of_waypoints(points, *, speed, accel):
     """Time (s) that :func:`waypoints` takes to fly through ``points`` (K, 3)."""
     length = np.linalg.norm(np.diff(np.asarray(points, dtype=float), axis=0), axis=1)
+    speed = np.broadcast_to(np.asarray(speed, dtype=float), length.shape)[length > 0]
     length = length[length > 0]
     v_top = np.minimum(speed, np.sqrt(accel * length))
     return float(np.sum(v_top / accel + length / v_top))

@@ -5,6 +5,9 @@ import pytest
 
 from factorwind.sim import SCENARIOS, simulate
 from factorwind.sim.scenarios import (
+    CALIBRATION_CLIMB_SPEED,
+    CALIBRATION_SPEED,
+    calibration_waypoints,
     survey_waypoints,
     updraft_limit,
     windeee_sequence,
@@ -19,6 +22,7 @@ def test_registry_names_default_vehicles_and_durations():
         "paper-validation",
         "gusts",
         "hover-no-yaw",
+        "calibration-legs",
         "survey",
     ]
     assert SCENARIOS["paper-training"].duration == 1080.0
@@ -70,3 +74,16 @@ def test_survey_pattern_lasts_about_ten_minutes():
     pts = survey_waypoints()
     assert set(-pts[:, 2]) == {10.0, 20.0}
     assert 560 < duration_of_waypoints(pts, speed=4.0, accel=1.5) < SCENARIOS["survey"].duration
+
+
+def test_calibration_legs_fly_both_speeds_and_climb():
+    points, speeds = calibration_waypoints(60.0)
+    assert len(speeds) == len(points) - 1
+    assert duration_of_waypoints(points, speed=speeds, accel=1.5) >= 60.0
+    vertical = np.abs(np.diff(points[:, 2])) > 0
+    assert vertical.any() and np.all(speeds[vertical] == CALIBRATION_CLIMB_SPEED)
+    assert np.all(speeds[~vertical] == CALIBRATION_SPEED)
+    r = simulate("calibration-legs", duration=60.0)
+    assert np.abs(r.velocity[:, 2]).max() > 0.8 * CALIBRATION_CLIMB_SPEED
+    assert np.hypot(r.velocity[:, 0], r.velocity[:, 1]).max() > 0.8 * CALIBRATION_SPEED
+    assert np.linalg.norm(r.position - r.reference_position, axis=1).max() < 0.5
