@@ -33,7 +33,9 @@ def add_arguments(p):
                    help="drag model: linear (+ quadratic airframe drag when the vehicle or calibration has it), "
                         "px4 (EKF2 ballistic + momentum) or rbf (needs --calibration); default linear")
     p.add_argument("--self-calibration", default=None,
-                   help="states estimated with the wind: force_bias, power_gain, both, or none (default force_bias)")
+                   help="states estimated with the wind, comma-separated: force_bias, drag (linear-drag scale "
+                        "and quadratic coefficients per body axis), power_gain (figure of merit per rotor), or "
+                        "none (default force_bias); see docs/estimator.md, 'Self-calibration'")
     p.add_argument("--no-huber", action="store_true", help="plain least squares instead of Huber factors")
     p.add_argument("--csv", help="also write the estimates as CSV")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
@@ -81,6 +83,12 @@ def summary_lines(series) -> list[str]:
                      f"state and {s['power_windmill']} windmilling (excluded), {s['power_invalid']} invalid")
     if "drag_samples" in s:
         lines.append(f"  drag: {s['drag_samples']} IMU samples in {s['drag_intervals']} intervals")
+    if s.get("calibration"):
+        lines.append("  self-calibration, last epoch (? = not determined by the data: σ above half its prior σ):")
+    for name, c in s.get("calibration", {}).items():
+        values = ", ".join(("pinned" if p == 0 else f"{v:.3g}±{e:.2g}" + ("" if d else "?")) for v, e, d, p in
+                           zip(c["value"], c["sigma"], c["determined"], c["prior_sigma"], strict=True))
+        lines.append(f"    {name}: {values}  ({c['unit']})")
     if s.get("factor_failures"):
         lines.append(f"  warning: {s['factor_failures']} factor evaluations failed and were zeroed")
     return lines

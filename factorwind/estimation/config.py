@@ -10,7 +10,7 @@ from factorwind.errors import EstimationError
 
 SOURCES = ("power", "drag")
 DRAG_MODELS = ("linear", "px4", "rbf")
-SELF_CALIBRATION = ("force_bias", "power_gain")
+SELF_CALIBRATION = ("force_bias", "drag", "power_gain")
 
 
 @dataclass(frozen=True)
@@ -110,7 +110,15 @@ class EstimatorConfig:
       ``accel_bias_walk`` (m/s² per √s); ``power_gain_sigma`` (prior σ of the
       gain), ``power_gain_walk`` (per √s, of the rotors' differences) and
       ``power_gain_common_walk`` (per √s, of the mean of the gains: the part
-      that trades with the vertical wind).  The default walk, 0.006/√s, is
+      that trades with the vertical wind).  ``drag`` (a 6-vector: per body axis
+      the scale of the vehicle's linear drag D_l and the airframe's quadratic
+      coefficient c = ½ρC_D S, N s²/m²): prior mean 1 and the vehicle's (or
+      calibration's) c, σ ``drag_scale_sigma`` and ``drag_quadratic_sigma``,
+      walks ``drag_scale_walk`` (per √s) and ``drag_quadratic_walk``
+      (N s²/m² per √s).  Observable when the vehicle's velocity over the
+      ground changes faster than the wind (legs, turns); in a hover flight the
+      drag parameters trade with the wind speed and stay at their prior.
+      The default walk, 0.006/√s, is
       what a figure of merit wandering by 3 % with a one-minute correlation
       time needs (σ √(2/τ)); chosen on simulated training flights.
     * ``power_horizontal``: let the power factors inform the horizontal wind.
@@ -156,11 +164,16 @@ class EstimatorConfig:
     calibration_interval: float = 1.0
     accel_bias_sigma: float = 0.05
     accel_bias_walk: float = 2e-3
+    drag_scale_sigma: float = 0.3
+    drag_scale_walk: float = 1e-3
+    drag_quadratic_sigma: float = 0.02
+    drag_quadratic_walk: float = 1e-4
     power_gain_sigma: float = 0.03
     power_gain_walk: float = 6e-3
     power_gain_common_walk: float = 6e-3
     thrust_sigma_rel: float = 0.1
     power_horizontal: bool = False
+    hold_power_gains: bool = True
     noise: SensorNoise = field(default_factory=SensorNoise)
 
     def __post_init__(self):

@@ -47,6 +47,7 @@ class DragInputs:
     velocity: np.ndarray
     accel_xy: np.ndarray
     accel_sigma: np.ndarray
+    force: np.ndarray | None = None  # (K,3) N, the interval's mean observed external force M a − f
     rbf_airspeed: np.ndarray | None = None
     rbf_sigma: np.ndarray | None = None
 
@@ -267,7 +268,7 @@ def _build_drag(inputs, flight, vehicle, cfg, cal):
     mid = pose_at(flight.pose, inputs.t_mid)
     inputs.drag = DragInputs(
         A=A, b=b, sigma=sigma, ok=has & mid.valid, R_bn=mid.R_bn, velocity=mid.velocity,
-        accel_xy=u[:, :2] / vehicle.mass, accel_sigma=sigma[:, :2] / vehicle.mass,
+        accel_xy=u[:, :2] / vehicle.mass, accel_sigma=sigma[:, :2] / vehicle.mass, force=u,
     )
     if cfg.drag_model == "rbf":
         if cal is None or cal.rbf is None:

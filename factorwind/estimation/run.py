@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
-from gtsam.symbol_shorthand import B, S, W
+from gtsam.symbol_shorthand import B, G, S, W
 
 from factors.drag_factor import drag_force_factor, linear_factor, px4_drag_factor
 from factors.momentum import NORMAL
@@ -66,6 +66,9 @@ class _Builder:
         self.bias = "force_bias" in cfg.self_calibration and inputs.drag is not None \
             and cfg.drag_model == "linear"
         self.gain = "power_gain" in cfg.self_calibration and any(b is not None for b in inputs.power)
+        self.drag_params = "drag" in cfg.self_calibration and inputs.drag is not None \
+            and cfg.drag_model == "linear"
+        self.quad = 0.5 * vehicle.air_density * vehicle.drag.quadratic_area
         # The gains' common mode trades with the vertical wind, so letting it walk lets the
         # vertical estimate drift with it; it keeps its prior (S(0)) but walks only by
         # power_gain_common_walk, while the rotors' differences walk freely.
@@ -101,6 +104,16 @@ class _Builder:
                                                          gtsam.noiseModel.Diagonal.Sigmas(
                                                              np.array([walk_b, walk_b, pinned]))))
             values.append(B(j))
+        if self.drag_params:
+            if j == 0:
+                mean = np.concatenate([np.ones(3), self.quad])
+                sig = np.concatenate([np.full(3, cfg.drag_scale_sigma), np.full(3, cfg.drag_quadratic_sigma)])
+                factors.append(wind_prior(G(0), mean, sig))
+            else:
+                walk = np.concatenate([np.full(3, cfg.drag_scale_walk), np.full(3, cfg.drag_quadratic_walk)])
+                factors.append(gtsam.BetweenFactorVector(G(j - 1), G(j), np.zeros(6),
+                                                         gtsam.noiseModel.Diagonal.Sigmas(walk * np.sqrt(dt))))
+            values.append(G(j))
         if self.gain:
             if j == 0:
                 factors.append(wind_prior(S(0), np.ones(self.n), np.full(self.n, cfg.power_gain_sigma)))
@@ -112,7 +125,10 @@ class _Builder:
     def initial(self, key, previous=None):
         if previous is not None:
             return previous
-        return np.ones(self.n) if gtsam.Symbol(key).chr() == ord("s") else np.zeros(3)
+        chain = gtsam.Symbol(key).chr()
+        if chain == ord("g"):
+            return np.concatenate([np.ones(3), self.quad])
+        return np.ones(self.n) if chain == ord("s") else np.zeros(3)
 
     def state_factors(self, k: int, reference_wind=None) -> list:
         cfg, inputs, vehicle = self.cfg, self.inputs, self.vehicle
@@ -127,10 +143,11 @@ class _Builder:
                 out.append(power_factor(W(k), block))
         d = inputs.drag
         if d is not None and d.ok[k]:
-            quad = 0.5 * vehicle.air_density * vehicle.drag.quadratic_area
-            if cfg.drag_model == "linear" and np.any(quad > 0):
+            quad = self.quad
+            if cfg.drag_model == "linear" and (np.any(quad > 0) or self.drag_params):
                 out.append(drag_force_factor(W(k), d.A[k], d.b[k], d.R_bn[k], d.velocity[k], quad, d.sigma[k],
-                                             bias_key=B(j) if self.bias else None))
+                                             bias_key=B(j) if self.bias else None,
+                                             params_key=G(j) if self.drag_params else None, force_obs=d.force[k]))
             elif cfg.drag_model == "rbf":
                 out.append(linear_factor(W(k), -d.R_bn[k].T, d.rbf_airspeed[k] - d.R_bn[k].T @ d.velocity[k],
                                          d.rbf_sigma))
@@ -171,15 +188,41 @@ class _Builder:
         factors += self.state_factors(k, reference_wind)
         return factors, keys
 
-    def calibration_summary(self, values_at, cov_at, j: int) -> dict:
-        out = {}
+    def prior_sigmas(self) -> dict:
+        """Prior σ of each calibration chain's first variable, for the observability report."""
+        cfg, out = self.cfg, {}
         if self.bias:
-            out["force_bias"] = {"value": values_at(B(j)).tolist(), "sigma": np.sqrt(np.diag(cov_at(B(j)))).tolist(),
-                                 "unit": "N, body FRD"}
+            out["force_bias"] = np.array([1.0, 1.0, 0.0]) * self.vehicle.mass * cfg.accel_bias_sigma
+        if self.drag_params:
+            out["drag_scale"] = np.full(3, cfg.drag_scale_sigma)
+            out["drag_quadratic"] = np.full(3, cfg.drag_quadratic_sigma)
         if self.gain:
-            out["power_gain"] = {"value": values_at(S(j)).tolist(),
-                                 "sigma": np.sqrt(np.diag(cov_at(S(j)))).tolist(),
-                                 "unit": "1 per rotor: measured / modelled power (FM_file / FM_true)"}
+            out["power_gain"] = np.full(self.n, cfg.power_gain_sigma)
+        return out
+
+    def calibration_summary(self, values_at, cov_at, j: int) -> dict:
+        """Calibration states at epoch j with σ, prior σ and ``determined`` (σ < half the prior σ).
+
+        A parameter the data do not determine keeps (about) its prior σ:
+        e.g. the drag scale in a hover flight, where it trades with the wind speed.
+        """
+        entries = {}
+        if self.bias:
+            entries["force_bias"] = (values_at(B(j)), cov_at(B(j)), "N, body FRD")
+        if self.drag_params:
+            value, cov = values_at(G(j)), cov_at(G(j))
+            entries["drag_scale"] = (value[:3], cov[:3, :3], "1 per body axis: true / file linear drag")
+            entries["drag_quadratic"] = (value[3:], cov[3:, 3:], "N s^2/m^2 per body axis (1/2 rho C_D S)")
+        if self.gain:
+            entries["power_gain"] = (values_at(S(j)), cov_at(S(j)),
+                                     "1 per rotor: measured / modelled power (FM_file / FM_true)")
+        priors, out = self.prior_sigmas(), {}
+        for name, (value, cov, unit) in entries.items():
+            sigma = np.sqrt(np.diag(cov))
+            prior = priors[name]
+            determined = [bool(p > 0 and s < 0.5 * p) for s, p in zip(sigma, prior, strict=True)]
+            out[name] = {"value": np.asarray(value).tolist(), "sigma": sigma.tolist(), "prior_sigma": prior.tolist(),
+                         "determined": determined, "unit": unit}
         return out
 
 
@@ -230,7 +273,7 @@ def _online(builder: _Builder, progress=None, want=("now", "lagged")):
         for key in keys:
             latest[gtsam.Symbol(key).chr()] = est.atVector(key)
         j_cal = int(builder.epoch[k])
-        for key in [B(j) for j in (j_cal - 1, j_cal) if j >= 0] + [S(j) for j in (j_cal - 1, j_cal) if j >= 0]:
+        for key in [c(j) for c in (B, G, S) for j in (j_cal - 1, j_cal) if j >= 0]:
             if est.exists(key):
                 calib_track[key] = est.atVector(key)
         now[k] = latest[ord("w")]
@@ -275,14 +318,16 @@ def _gauss_newton(graph, values, K, max_iterations, tol, progress):
     return values, iterations
 
 
-def _smooth(builder: _Builder, progress=None, max_iterations=30, tol=1e-4, max_rounds=5, held=None, start=None):
+def _smooth(builder: _Builder, progress=None, max_iterations=30, tol=1e-4, max_rounds=5, held=None, start=None,
+            pin_gains=False):
     """Gauss–Newton around ``graph.linearize`` over the whole flight, then every marginal.
 
     The operating-state masks (and, for vertical-only power factors, the
     horizontal wind they use) are judged at the start (zero wind) and again at
     each solution, until they no longer change (at most ``max_rounds`` rounds).
-    ``held`` maps power-gain keys to values they are held at while solving
-    (the fixed-lag smoother's estimates); the marginals still let them vary
+    ``held`` maps calibration keys to the fixed-lag smoother's estimates, which
+    start the solve; with ``pin_gains`` the power gains are held there while
+    solving (``EstimatorConfig.hold_power_gains``); the marginals still let them vary
     within their prior, so the covariance includes their uncertainty.  A
     whole-flight solve with free gains drifts along the nearly flat
     gain–vertical-wind direction, where a little unmodelled noise decides.
@@ -303,7 +348,7 @@ def _smooth(builder: _Builder, progress=None, max_iterations=30, tol=1e-4, max_r
                 value = start[k]
             values.insert(key, builder.initial(key, value))
     solve_graph = graph
-    if held:
+    if held and pin_gains:
         solve_graph = gtsam.NonlinearFactorGraph(graph)
         for key, value in held.items():
             if gtsam.Symbol(key).chr() == ord("s") and values.exists(key):
@@ -396,8 +441,8 @@ def estimate(flight, *, method: str = "online", config: EstimatorConfig | None =
             online = _online(_Builder(build_inputs(flight, vehicle, cfg, causal=True, calibration=calibration),
                                       cfg, vehicle), want=())
             start = online[0] if np.all(np.isfinite(online[0])) else None
-            wind, cov, iterations, calib = _smooth(builder, bar, held=online[-1] if builder.gain else None,
-                                                   start=start)
+            wind, cov, iterations, calib = _smooth(builder, bar, held=online[-1], start=start,
+                                                   pin_gains=builder.gain and cfg.hold_power_gains)
             series = WindSeries(method, inputs.t_mid, wind, cov)
             series.summary["iterations"] = iterations
         else:
