@@ -22,7 +22,9 @@ estimate it (``--methods``, with the calibration), map the estimates with the
 defaults and score them; for comparison the maps of the wind the vehicle felt
 (noiseless: what turbulence and the map model alone leave) with the default
 and with the simulator's own turbulence σ, τ, and of the mean field at the
-vehicle (shared error off: the map model alone).
+vehicle (shared error off: the map model alone); then each pair of
+consecutive seeds' estimates (the first method) fused in one map: two passes
+over the same field in independent turbulence.
 """
 
 from __future__ import annotations
@@ -173,7 +175,7 @@ def _simulator_turbulence() -> Turbulence:
 
 
 def pipeline(args) -> None:
-    from factorwind.mapping.pipeline import calibrate_vehicle, estimate_survey, score
+    from factorwind.mapping.pipeline import calibrate_vehicle, estimate_survey, fuse, score
     from factorwind.sim import simulate
 
     tic = time.perf_counter()
@@ -193,11 +195,13 @@ def pipeline(args) -> None:
         print(f"| {seed} | {label} | {rmse} | {m['coverage_2sigma']:.3f} ({axes}) | {_sigma_columns(m)} | {est} |",
               flush=True)
 
+    first = {}
     for seed in args.seeds:
         flight = simulate("survey", seed=seed, duration=args.duration).flight()
         run = None
         for method in args.methods:
             run = estimate_survey(seed, cal, method, flight=flight)
+            first.setdefault(seed, run)
             e = run.estimator
             est = (" / ".join(f"{r:.2f}" for r in e["rmse"]) + ", "
                    + " / ".join(f"{c:.2f}" for c in e["coverage_2sigma"]))
@@ -205,6 +209,10 @@ def pipeline(args) -> None:
         row(seed, "felt wind, defaults", score(run.felt)[1])
         row(seed, "felt wind, simulator's σ, τ", score(run.felt, MapConfig(turbulence=_simulator_turbulence()))[1])
         row(seed, "mean field at the vehicle, shared error off", score(run.steady, MapConfig(turbulence=OFF))[1])
+    for a, b in zip(args.seeds, args.seeds[1:], strict=False):
+        runs = first[a], first[b]
+        row(f"{a}+{b}", f"two surveys fused, estimate ({runs[0].method}), defaults",
+            score(fuse(runs[0].samples, runs[1].samples))[1])
 
 
 def main() -> None:

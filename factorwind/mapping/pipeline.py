@@ -4,6 +4,7 @@
     cal = calibrate_vehicle()                         # paper-training flight of generic-quad-x, seed 7, 300 s
     run = estimate_survey(seed=3, calibration=cal)    # simulate survey seed 3, estimate (online)
     wmap, m = score(run.samples)                      # map with the defaults, metrics over visited cells
+    wmap, m = score(fuse(run.samples, other.samples)) # two surveys (seeds) in one map
 
 This is what ``factorwind simulate`` → ``calibrate`` → ``estimate`` → ``map``
 does, through the library (no files).  :func:`estimate_survey` also returns,
@@ -101,6 +102,15 @@ def estimate_survey(
     felt = MapSamples(est.t, est.position, felt_wind, exact, est.flight, ["felt wind"])
     steady = MapSamples(est.t, est.position, survey_mean_field()(est.position), exact, est.flight, ["mean field"])
     return SurveyRun(seed, method, est, felt, steady, scores)
+
+
+def fuse(*samples: MapSamples) -> MapSamples:
+    """Several flights' samples as one input (flight index per part: each keeps its own shared error)."""
+    parts = [
+        (p.t, p.position, p.wind, p.covariance, np.full(len(p), i, dtype=np.int64)) for i, p in enumerate(samples)
+    ]
+    cat = [np.concatenate(x) for x in zip(*parts, strict=True)]
+    return MapSamples(*cat, sources=[p.sources[0] for p in samples])
 
 
 def score(samples: MapSamples, config: MapConfig | None = None) -> tuple[WindMap, dict]:
