@@ -86,13 +86,15 @@ class EstimatorConfig:
       (0 excludes them; the summary counts them either way).
     * ``huber_k``: Huber threshold in σ for the power (per rotor) and drag
       factors; None for plain least squares.
-    * ``rotor_accel_cutoff``: low-pass of the rotor-speed derivative, Hz.
+    * ``rotor_accel_cutoff``: low-pass of the rotor-speed derivative, Hz (at most ``esc_cutoff``).
     * ``esc_cutoff``: low-pass of the ESC rotor speed and current before they
       enter the power model, Hz (causal online, zero-phase offline).  Speed
       noise reaches both the measured and the modelled power; filtered less,
       it lets a free power gain lower the cost by explaining noise (errors in
       variables; measured: gain 0.39 unfiltered, 0.95 at 8 Hz, 0.99 at 3 Hz
-      on a 60 s flight with 2 rad/s speed noise).
+      on a 60 s flight with 2 rad/s speed noise).  The power model's kinematic
+      inputs (the rotors' velocity and attitude) pass the same filter, so that
+      model and measurement are smoothed alike in manoeuvres.
     * ``relinearize_threshold`` / ``relinearize_skip``: iSAM2 settings.
     * ``self_calibration``: calibration states estimated jointly with the wind,
       any of ``force_bias`` (a body-frame force bias, N: the accelerometer bias
@@ -106,6 +108,12 @@ class EstimatorConfig:
       simulated flights they let the vertical drift by up to 1 m/s in forward
       flight.  Instead, the figure of merit's uncertainty (``power_gain_sigma``)
       enters the vertical covariance as a consider parameter.
+    * ``force_bias_min_heading_range`` (degrees): ``force_bias`` is dropped,
+      with a note in the summary, when the flight's heading spans less than
+      this: without turning, a body-fixed force and a steady wind look alike,
+      and model errors push the bias (on the simulated survey, flown at a
+      fixed heading, the smoothed east wind was 0.4 m/s RMS off with it,
+      0.14 without).  0 always estimates it.
     * ``accel_bias_sigma`` (m/s², prior σ per axis of force_bias / M) and
       ``accel_bias_walk`` (m/s² per √s); ``power_gain_sigma`` (prior σ of the
       gain), ``power_gain_walk`` (per √s, of the rotors' differences) and
@@ -174,6 +182,7 @@ class EstimatorConfig:
     thrust_sigma_rel: float = 0.1
     power_horizontal: bool = False
     hold_power_gains: bool = True
+    force_bias_min_heading_range: float = 90.0
     noise: SensorNoise = field(default_factory=SensorNoise)
 
     def __post_init__(self):

@@ -138,7 +138,10 @@ def _build_power(inputs, flight, vehicle, cfg, causal, cal):
     n_states, dt = inputs.n_states, inputs.dt
     inside = (t >= inputs.t_start[0]) & (t < inputs.t_end[-1])
     fs = 1.0 / np.median(np.diff(t))
-    w_dot = rotor_acceleration(t, esc.rotor_speed, causal=causal, cutoff_hz=cfg.rotor_accel_cutoff)
+    # ϖ̇ takes the current's low-pass too: the current carries the rotor's inertial torque I_r ϖ̇, and
+    # subtracting a less filtered ϖ̇ from a filtered current leaves a residual in every manoeuvre
+    w_dot = rotor_acceleration(t, esc.rotor_speed, causal=causal,
+                               cutoff_hz=min(cfg.rotor_accel_cutoff, cfg.esc_cutoff))
     # Speed noise enters both the measured power (∝ ϖ) and the model (v_h ∝ ϖ); left raw, a
     # free power gain would shrink the model to explain that noise away (errors in variables).
     # Speed and current pass the same low-pass, so the pair stays in step; per-sample σ stays
@@ -158,6 +161,12 @@ def _build_power(inputs, flight, vehicle, cfg, causal, cal):
     motion = rotor_air_velocity(pose.R_bn, pose.velocity, np.zeros_like(pose.velocity), pose.omega_body,
                                 vehicle.rotor_positions, Rpb)
     W2R = np.einsum("kij,nlj->nkil", Rpb, pose.R_bn)
+    # The model's kinematic inputs pass the same low-pass as the measured power's: a filtered P_meas
+    # against a model that follows every climb and tilt at once leaves residuals correlated with the
+    # power, which a free figure of merit absorbs (on simulated legs and climbs: common gain 1.03 for
+    # a true 1.00, vertical wind 0.3 m/s off; with the same filter on both sides 1.00 and 0.07 m/s).
+    motion = lowpass(t, motion, causal=causal, cutoff_hz=cfg.esc_cutoff)
+    W2R = lowpass(t, W2R, causal=causal, cutoff_hz=cfg.esc_cutoff)
 
     # sensor noise → power noise; the speed error moves both P_meas and the modelled v_h
     sens = motor.aero_power_sensitivity(cur, w, w_dot, vehicle.k_q0, vehicle.k_q1, vehicle.rotor_inertia, fm)
@@ -165,7 +174,8 @@ def _build_power(inputs, flight, vehicle, cfg, causal, cal):
     rho = vehicle.air_density
     dvh_dw = vehicle.diameters * np.sqrt(2.0 * vehicle.c_t / np.pi)
     dpmodel_dw = 6.0 * rho * area * v_h**2 * dvh_dw  # hover slope of 2ρA v_h³
-    sigma_wdot = cfg.noise.rotor_speed * derivative_noise_gain(fs, cfg.rotor_accel_cutoff, causal=causal)
+    sigma_wdot = cfg.noise.rotor_speed * derivative_noise_gain(
+        fs, min(cfg.rotor_accel_cutoff, cfg.esc_cutoff), causal=causal)
     dp_dvc = rho * area * v_h**2  # ≈ 2ρA v_h² (∂v_i/∂V_c + 1) at hover
     speed_meas = sens.d_omega * cfg.noise.rotor_speed
     vh_speed = np.broadcast_to(dvh_dw * cfg.noise.rotor_speed, w.shape)
