@@ -89,6 +89,8 @@ def summary_lines(series) -> list[str]:
         values = ", ".join(("pinned" if p == 0 else f"{v:.3g}±{e:.2g}" + ("" if d else "?")) for v, e, d, p in
                            zip(c["value"], c["sigma"], c["determined"], c["prior_sigma"], strict=True))
         lines.append(f"    {name}: {values}  ({c['unit']})")
+    for note in s.get("notes", []):
+        lines.append(f"  note: {note}")
     if s.get("factor_failures"):
         lines.append(f"  warning: {s['factor_failures']} factor evaluations failed and were zeroed")
     return lines

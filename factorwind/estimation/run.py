@@ -226,6 +226,15 @@ class _Builder:
         return out
 
 
+def heading_range_deg(pose) -> float:
+    """Range (max − min) of the unwrapped heading ψ over the pose samples, degrees."""
+    q = np.asarray(pose.orientation, dtype=float)
+    if len(q) == 0:
+        return 0.0
+    psi = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+    return float(np.degrees(np.ptp(np.unwrap(psi))))
+
+
 def _count_states(inputs: GraphInputs, wind: np.ndarray) -> dict:
     """Power samples per operating state at the final estimate, and the callback failures."""
     used = vrs = windmill = failures = 0
@@ -418,6 +427,16 @@ def estimate(flight, *, method: str = "online", config: EstimatorConfig | None =
     if method not in METHODS:
         raise EstimationError(f"method: expected one of {list(METHODS)}, got {method!r}")
     cfg = config or EstimatorConfig()
+    skipped = None
+    if "force_bias" in cfg.self_calibration and cfg.force_bias_min_heading_range:
+        spread = heading_range_deg(flight.pose)
+        if spread < cfg.force_bias_min_heading_range:
+            # a body-fixed force and a steady wind look alike unless the body turns; estimated anyway,
+            # the bias is pushed around by model errors (0.4 against 0.14 m/s east on the simulated survey)
+            cfg = cfg.with_(self_calibration=tuple(c for c in cfg.self_calibration if c != "force_bias"))
+            skipped = (f"force bias not estimated: the heading spans only {spread:.0f} deg "
+                       f"(< {cfg.force_bias_min_heading_range:.0f}); without turning, a body-fixed force "
+                       "looks like the wind")
     vehicle = vehicle or flight.vehicle
     if vehicle is None:
         raise EstimationError(f"{flight.path}: no vehicle.toml attachment; pass a vehicle file (--vehicle)")
@@ -462,6 +481,8 @@ def estimate(flight, *, method: str = "online", config: EstimatorConfig | None =
     duration = float(inputs.t_end[-1] - inputs.t_start[0])
     series.summary.update(inputs.counts)
     series.summary.update(_count_states(inputs, series.wind if method != "online" else now))
+    if skipped:
+        series.summary["notes"] = [skipped]
     series.summary.update({
         "method": method,
         "sources": list(cfg.sources),

@@ -123,3 +123,15 @@ def test_missing_esc_for_power_is_one_clear_error(flight):
         estimate(flight, method="kalman")
     with pytest.raises(EstimationError, match="sources"):
         EstimatorConfig(sources=("sonar",))
+
+
+def test_force_bias_is_not_estimated_without_heading_change():
+    still = make_flight(HEXA, wind_fn, duration=8.0, yaw_rate=0.0, seed=3)
+    s = estimate(still, method="online", config=EstimatorConfig(noise=NOISE))
+    assert "force_bias" not in s.summary["calibration"]
+    assert any("heading spans only" in n for n in s.summary["notes"])
+    turning = make_flight(HEXA, wind_fn, duration=8.0, yaw_rate=0.5, seed=3)
+    s = estimate(turning, method="online", config=EstimatorConfig(noise=NOISE))
+    assert "force_bias" in s.summary["calibration"] and "notes" not in s.summary
+    forced = EstimatorConfig(noise=NOISE, force_bias_min_heading_range=0.0)
+    assert "force_bias" in estimate(still, method="online", config=forced).summary["calibration"]
