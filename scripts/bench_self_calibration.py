@@ -89,8 +89,7 @@ def main() -> None:
                     ref = (h, v)
                 c = s.summary.get("calibration", {})
                 drag = c.get("drag_scale")
-                drag_s = (f"{drag['value'][0]:.3f}±{drag['sigma'][0]:.3f}, {drag['value'][1]:.3f}±{drag['sigma'][1]:.3f}"
-                          if drag else "-")
+                drag_s = ", ".join(f"{drag['value'][i]:.3f}±{drag['sigma'][i]:.3f}" for i in (0, 1)) if drag else "-"
                 gain = c.get("power_gain")
                 gain_s = f"{np.mean(gain['value']):.3f} (σ {np.mean(gain['sigma']):.3f})" if gain else "-"
                 cov = "/".join(f"{x:.2f}" for x in m["coverage_2sigma"])
