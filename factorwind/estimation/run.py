@@ -21,7 +21,7 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import B, G, S, W
 
-from factors.drag_factor import drag_force_factor, linear_factor, px4_drag_factor
+from factors.drag_factor import drag_force_factor, drag_residual, linear_factor, px4_drag_factor
 from factors.momentum import NORMAL
 from factors.power_factor import freeze_states, operating_states, power_factor, power_model
 from factors.wind_process import gauss_markov_factor, random_walk_factor, wind_prior
@@ -383,6 +383,32 @@ def _smooth(builder: _Builder, progress=None, max_iterations=30, tol=1e-4, max_r
     return wind, cov, iterations, calib
 
 
+def _consider_force_bias(series: WindSeries, inputs: GraphInputs, cfg: EstimatorConfig, vehicle) -> None:
+    """Add an unestimated horizontal force bias to the covariance (a consider parameter).
+
+    The bias the ``force_bias`` state would carry (prior σ = M ``accel_bias_sigma``
+    per horizontal body axis) is still there when it is not estimated; through the
+    drag residual it moves the wind by Δw = −J⁻¹ ΔB (J = ∂r/∂W at the estimate),
+    alike for every interval flown at one heading, so it does not average out.
+    """
+    d = inputs.drag
+    if d is None or cfg.drag_model != "linear" or cfg.accel_bias_sigma <= 0:
+        return
+    sigma_b = vehicle.mass * cfg.accel_bias_sigma
+    cov_b = np.diag([sigma_b**2, sigma_b**2, 0.0])
+    quad = 0.5 * vehicle.air_density * vehicle.drag.quadratic_area
+    for k in np.flatnonzero(d.ok):
+        if not np.all(np.isfinite(series.wind[k])):
+            continue
+        _, J = drag_residual(series.wind[k], np.zeros(3), d.A[k], d.b[k], d.R_bn[k], d.velocity[k], quad)
+        try:
+            M = np.linalg.solve(J, np.eye(3))
+        except np.linalg.LinAlgError:
+            continue
+        series.covariance[k] += M @ cov_b @ M.T
+    series.summary["consider_force_bias_sigma"] = sigma_b
+
+
 def _consider_vertical(series: WindSeries, inputs: GraphInputs, cfg: EstimatorConfig, vehicle) -> None:
     """Add to the vertical variance what the power factors take as known (consider parameters).
 
@@ -473,6 +499,8 @@ def estimate(flight, *, method: str = "online", config: EstimatorConfig | None =
                 series = WindSeries(method, inputs.t_mid, lagged, lagged_cov, update_seconds=timings)
         solve = time.perf_counter() - tic
         series.summary["calibration"] = calib
+        if "force_bias" not in cfg.self_calibration:
+            _consider_force_bias(series, inputs, cfg, vehicle)
         if "power" in cfg.sources:
             _consider_vertical(series, inputs, cfg, vehicle)
     finally:

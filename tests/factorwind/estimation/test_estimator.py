@@ -135,3 +135,15 @@ def test_force_bias_is_not_estimated_without_heading_change():
     assert "force_bias" in s.summary["calibration"] and "notes" not in s.summary
     forced = EstimatorConfig(noise=NOISE, force_bias_min_heading_range=0.0)
     assert "force_bias" in estimate(still, method="online", config=forced).summary["calibration"]
+
+
+def test_unestimated_force_bias_widens_the_horizontal_sigma():
+    # a consider parameter: the bias the state would carry still moves the wind, alike at every interval
+    still = make_flight(HEXA, wind_fn, duration=8.0, yaw_rate=0.0, seed=3)
+    skipped = estimate(still, method="smooth", config=EstimatorConfig(noise=NOISE))
+    ignored = estimate(still, method="smooth", config=EstimatorConfig(noise=NOISE, accel_bias_sigma=0.0))
+    np.testing.assert_allclose(skipped.wind, ignored.wind)
+    h_skipped = np.median(skipped.sigma[:, :2])
+    assert h_skipped > 1.5 * np.median(ignored.sigma[:, :2])
+    # about the prior's effect: σ_B / (∂f/∂w) = M σ_a / (|D| Σϖ)
+    assert skipped.summary["consider_force_bias_sigma"] == pytest.approx(HEXA.mass * 0.05)
