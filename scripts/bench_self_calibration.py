@@ -2,10 +2,12 @@
 
     python scripts/bench_self_calibration.py                  # seeds 21 22 23, 300 s flights
     python scripts/bench_self_calibration.py --seeds 21 --duration 120
+    python scripts/bench_self_calibration.py --ideal          # no other mismatch (Mismatch.none())
 
 The simulated vehicle has 20 % more linear drag and a figure of merit of 0.7
 where its file says 0.6, plus the simulator's default mismatch (airframe
-quadratic drag, 3 % figure-of-merit drift).  Each seed flies the
+quadratic drag, 3 % figure-of-merit drift), or with ``--ideal`` nothing else
+(``Mismatch.none()``: only the coefficients differ, as in issue 6's text).  Each seed flies the
 ``calibration-legs`` scenario; every row estimates that flight with
 ``method="smooth"``:
 
@@ -36,7 +38,7 @@ from factorwind.calibration import calibrate
 from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
 from factorwind.evaluation import metrics
 from factorwind.flightlog import read_flight
-from factorwind.sim import simulate
+from factorwind.sim import Mismatch, simulate
 from factorwind.vehicle import bundled_vehicle_path, vehicle_from_toml
 
 # drag self-calibration keeps the default split (horizontal from drag): with an unknown figure of
@@ -58,17 +60,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[21, 22, 23])
     ap.add_argument("--duration", type=float, default=300.0)
+    ap.add_argument("--ideal", action="store_true", help="no model mismatch beyond the coefficients")
     args = ap.parse_args()
+    mismatch = Mismatch.none() if args.ideal else None
     truth, file = hexa(1.2, 0.7), hexa(1.0, 0.6)
     with tempfile.TemporaryDirectory() as tmp:
         train = Path(tmp) / "train.mcap"
-        simulate("paper-training", vehicle=truth, seed=41, duration=300.0).write(train)
+        simulate("paper-training", vehicle=truth, seed=41, duration=300.0, mismatch=mismatch).write(train)
         cal, _ = calibrate([read_flight(train)], vehicle=file)
         print(f"{'seed':>4} {'row':20} {'horiz':>6} {'vert':>6} {'2σ N/E/D':>15} {'drag scale x, y':>22} "
               f"{'mean gain (σ per rotor)':>23} {'horiz/ref':>9} {'vert/ref':>8}")
         for seed in args.seeds:
             path = Path(tmp) / f"legs{seed}.mcap"
-            simulate("calibration-legs", vehicle=truth, seed=seed, duration=args.duration).write(path)
+            legs = simulate("calibration-legs", vehicle=truth, seed=seed, duration=args.duration, mismatch=mismatch)
+            legs.write(path)
             flight = read_flight(path)
             noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
             rows = {
