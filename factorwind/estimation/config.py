@@ -129,6 +129,11 @@ class EstimatorConfig:
       The default walk, 0.006/√s, is
       what a figure of merit wandering by 3 % with a one-minute correlation
       time needs (σ √(2/τ)); chosen on simulated training flights.
+    * ``power_gain_floor``: systematic accuracy of the power model, as a gain:
+      added in quadrature to the estimated gains' σ and, as the consider σ of
+      their common mode, to the vertical covariance.  With models matching the
+      simulator exactly, free gains came out 0.9–1.3 % off while their formal
+      σ was 0.2 % (`docs/calibration.md`); 0.01 is that.
     * ``power_horizontal``: let the power factors inform the horizontal wind.
       Off by default when drag is a source: the horizontal wind then comes from
       drag (the paper's Sec. III-C split, inside the graph) and power informs
@@ -179,6 +184,7 @@ class EstimatorConfig:
     power_gain_sigma: float = 0.03
     power_gain_walk: float = 6e-3
     power_gain_common_walk: float = 6e-3
+    power_gain_floor: float = 0.01
     thrust_sigma_rel: float = 0.1
     power_horizontal: bool = False
     hold_power_gains: bool = True

@@ -203,6 +203,8 @@ class _Builder:
     def calibration_summary(self, values_at, cov_at, j: int) -> dict:
         """Calibration states at epoch j with σ, prior σ and ``determined`` (σ < half the prior σ).
 
+        The power gains' σ includes ``power_gain_floor`` in quadrature.
+
         A parameter the data do not determine keeps (about) its prior σ:
         e.g. the drag scale in a hover flight, where it trades with the wind speed.
         """
@@ -219,6 +221,8 @@ class _Builder:
         priors, out = self.prior_sigmas(), {}
         for name, (value, cov, unit) in entries.items():
             sigma = np.sqrt(np.diag(cov))
+            if name == "power_gain":  # the power model's systematic error, which no sample count averages away
+                sigma = np.hypot(sigma, self.cfg.power_gain_floor)
             prior = priors[name]
             determined = [bool(p > 0 and s < 0.5 * p) for s, p in zip(sigma, prior, strict=True)]
             out[name] = {"value": np.asarray(value).tolist(), "sigma": sigma.tolist(), "prior_sigma": prior.tolist(),
@@ -419,7 +423,9 @@ def _consider_vertical(series: WindSeries, inputs: GraphInputs, cfg: EstimatorCo
       uncertainty Σ_h moves the vertical by Δw_z = −(Σ∂P/∂w_h / Σ∂P/∂w_z) Δw_h.
     Both are added to the interval's vertical variance.
     """
-    sigma_g = cfg.power_gain_sigma / np.sqrt(vehicle.n_rotors) if "power_gain" not in cfg.self_calibration else 0.0
+    # estimated gains still carry the power model's systematic error in their common mode
+    sigma_g = cfg.power_gain_sigma / np.sqrt(vehicle.n_rotors) if "power_gain" not in cfg.self_calibration \
+        else cfg.power_gain_floor
     for k, block in enumerate(inputs.power):
         if block is None or not np.all(np.isfinite(series.wind[k])):
             continue

@@ -56,6 +56,9 @@ def test_figure_of_merit_uncertainty_widens_the_vertical_sigma(flight, method):
     gains = EstimatorConfig(noise=NOISE, self_calibration=("force_bias", "power_gain"))
     g = estimate(flight, method=method, config=gains)
     assert np.mean(np.abs(_errors(g)[0][:, 2]) < 2 * _errors(g)[1][:, 2]) > 0.9
+    # estimated gains keep the power model's systematic error (power_gain_floor) in their σ
+    assert min(g.summary["calibration"]["power_gain"]["sigma"]) >= gains.power_gain_floor
+    assert g.summary["consider_common_gain_sigma"] == gains.power_gain_floor
 
 
 def test_smoothing_beats_online(flight):
