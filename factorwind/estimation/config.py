@@ -200,6 +200,9 @@ class EstimatorConfig:
             raise EstimationError(f"self-calibration: expected some of {list(SELF_CALIBRATION)}, got {bad}")
         if self.drag_model not in DRAG_MODELS:
             raise EstimationError(f"drag model: expected one of {list(DRAG_MODELS)}, got {self.drag_model!r}")
+        if "drag" in self.self_calibration and self.drag_model != "linear":
+            raise EstimationError(f"self-calibration 'drag' scales the linear (+ quadratic) drag model; "
+                                  f"it does not apply to drag model {self.drag_model!r}")
         for name in ("state_rate", "q_horizontal", "q_vertical", "wind_prior_sigma", "lag"):
             if not getattr(self, name) > 0:
                 raise EstimationError(f"{name}: expected a positive number, got {getattr(self, name)!r}")

@@ -55,6 +55,11 @@ def test_estimate_errors_are_one_line(flights, tmp_path, capsys):
     assert "junk.mcap" in _one_error_line(capsys)
     assert main(["estimate", str(flights / "val.mcap"), "--method", "kalman", "-o", str(tmp_path / "o.mcap")]) == 2
     assert "--method" in _one_error_line(capsys)
+    for bad, word in (("drag_scale", "self-calibration"), ("drag", "px4")):
+        args = ["estimate", str(flights / "val.mcap"), "--self-calibration", bad, "--drag-model", "px4",
+                "-o", str(tmp_path / "o.mcap")]
+        assert main(args) == 2
+        assert word in _one_error_line(capsys)
     assert not (tmp_path / "o.mcap").exists()
 
 
@@ -114,3 +119,14 @@ def _short(path, tmp_path):
                       current=f.esc.current[keep(f.esc)])
         w.write_topic("/wind/truth", f.wind_truth.t_ns[keep(f.wind_truth)], wind=f.wind_truth.wind[keep(f.wind_truth)])
     return read_flight(out)
+
+
+def test_self_calibration_is_printed_with_what_the_data_determine(flights, tmp_path, capsys):
+    out = tmp_path / "w.mcap"
+    assert main(["estimate", str(flights / "val.mcap"), "--method", "smooth", "--self-calibration",
+                 "force_bias,drag", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "drag_scale:" in err and "drag_quadratic:" in err and "force_bias:" in err
+    assert "not determined by the data" in err
+    scale = json.loads(read_flight(out, required=()).metadata["summary"])["smooth"]["calibration"]["drag_scale"]
+    assert len(scale["value"]) == 3 and len(scale["determined"]) == 3
