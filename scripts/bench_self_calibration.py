@@ -18,7 +18,7 @@ quadratic drag, 3 % figure-of-merit drift), or with ``--ideal`` nothing else
 * ``self-cal drag``: the file, drag scale and quadratic drag estimated in the graph
   (horizontal wind from drag, power vertical only: the default split);
 * ``self-cal drag+FM``: also the per-rotor power gains (figure of merit), prior σ 0.2,
-  and power informing the horizontal too.
+  power informing the horizontal too, ESC low-pass 1 Hz.
 
 Prints per row horizontal and vertical RMSE (m/s), 2σ coverage N/E/D, the
 estimated horizontal drag scales and mean power gain with σ (truth: 1.2 and
@@ -44,8 +44,10 @@ from factorwind.vehicle import bundled_vehicle_path, vehicle_from_toml
 # drag self-calibration keeps the default split (horizontal from drag): with an unknown figure of
 # merit the power factors' horizontal information is biased and drags the drag scale along
 SELF_CAL = dict(drag_sigma_rel=0.03)
+# free gains want a narrower ESC low-pass: their bias grows with the noise bandwidth (true vehicle, ideal,
+# seed 21: common gain -0.6 / -1.5 / -2.6 % at 1 / 2 / 4 Hz)
 GAINS = dict(power_gain_sigma=0.2, power_gain_common_walk=1e-4, power_gain_walk=1e-3, hold_power_gains=False,
-             power_horizontal=True)
+             power_horizontal=True, esc_cutoff=1.0)
 
 
 def hexa(drag_scale: float, fm: float):
