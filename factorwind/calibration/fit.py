@@ -31,7 +31,7 @@ from factorwind.signals.interpolation import pose_at
 from factorwind.signals.rotor_acceleration import lowpass, rotor_acceleration
 from factorwind.signals.wrench import thrust_and_speed_sum
 
-BIN = 0.1  # s, the interval of the force fits (the estimator's default wind-state interval)
+BIN = 0.1  # s, the interval of the force fits (finer than the estimator's 0.2 s wind-state interval)
 COND_LIMIT = 1e6
 MIN_BINS = 50
 
