@@ -88,6 +88,11 @@ class Vehicle:
         return len(self.rotors)
 
     @property
+    def quadratic_drag_coefficient(self) -> np.ndarray:
+        """(3,) airframe drag coefficient c = ½ ρ C_D S per body axis, N s²/m² (drag −c ⊙ v‖v‖)."""
+        return 0.5 * self.air_density * np.asarray(self.drag.quadratic_area, dtype=float)
+
+    @property
     def rotor_positions(self) -> np.ndarray:
         """(n, 3) rotor hub positions relative to the centre of gravity, body FRD, m."""
         return np.array([r.position for r in self.rotors]) - self.center_of_gravity

@@ -265,7 +265,7 @@ def _drag_wind(inputs, vehicle, model, path, method):
     if model == "rbf":
         wind[ok] = wind_from_airspeed(d.R_bn[ok], d.velocity[ok], d.rbf_airspeed[ok])
     else:
-        quad = 0.5 * vehicle.air_density * np.asarray(vehicle.drag.quadratic_area, dtype=float)
+        quad = vehicle.quadratic_drag_coefficient
         for k in ok:
             wind[k] = _invert_drag(d.A[k], d.b[k], d.R_bn[k], d.velocity[k], quad)
     if not np.any(np.isfinite(wind[:, 0])):

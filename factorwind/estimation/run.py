@@ -68,7 +68,7 @@ class _Builder:
         self.gain = "power_gain" in cfg.self_calibration and any(b is not None for b in inputs.power)
         self.drag_params = "drag" in cfg.self_calibration and inputs.drag is not None \
             and cfg.drag_model == "linear"
-        self.quad = 0.5 * vehicle.air_density * vehicle.drag.quadratic_area
+        self.quad = vehicle.quadratic_drag_coefficient
         # The gains' common mode trades with the vertical wind, so letting it walk lets the
         # vertical estimate drift with it; it keeps its prior (S(0)) but walks only by
         # power_gain_common_walk, while the rotors' differences walk freely.
@@ -400,7 +400,7 @@ def _consider_force_bias(series: WindSeries, inputs: GraphInputs, cfg: Estimator
         return
     sigma_b = vehicle.mass * cfg.accel_bias_sigma
     cov_b = np.diag([sigma_b**2, sigma_b**2, 0.0])
-    quad = 0.5 * vehicle.air_density * vehicle.drag.quadratic_area
+    quad = vehicle.quadratic_drag_coefficient
     for k in np.flatnonzero(d.ok):
         if not np.all(np.isfinite(series.wind[k])):
             continue

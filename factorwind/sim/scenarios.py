@@ -210,7 +210,7 @@ def _calibration_legs(t, rng, vehicle):
     points, speeds = calibration_waypoints(float(t[-1]))
     ref = trajectory.waypoints(t, points, speed=speeds, accel=CALIBRATION_ACCEL)
     yaw_rate = np.full(len(t), CALIBRATION_YAW_RATE)
-    ref = replace(ref, yaw=trajectory._yaw_from_rate(t, yaw_rate, 0.0), yaw_rate=yaw_rate)
+    ref = replace(ref, yaw=trajectory.yaw_from_rate(t, yaw_rate, 0.0), yaw_rate=yaw_rate)
     return ScenarioSetup(wind, ref)
 
 

@@ -26,7 +26,7 @@ class Reference:
     yaw_rate: np.ndarray
 
 
-def _yaw_from_rate(t, yaw_rate, yaw0):
+def yaw_from_rate(t, yaw_rate, yaw0):
     """ψ(t) = ψ0 + ∫ ψ̇ dt by the trapezoidal rule on the grid."""
     steps = 0.5 * (yaw_rate[1:] + yaw_rate[:-1]) * np.diff(t)
     return yaw0 + np.concatenate([[0.0], np.cumsum(steps)])
@@ -45,7 +45,7 @@ def hover(t, position, *, yaw0=0.0, rate_times=(0.0,), rates=(0.0,), rate_ramps=
     yaw_rate = schedule.evaluate(t, times, values, ramps)[:, 0]
     pos = np.tile(np.asarray(position, dtype=float), (n, 1))
     zeros = np.zeros((n, 3))
-    return Reference(t, pos, zeros, zeros.copy(), _yaw_from_rate(t, yaw_rate, yaw0), yaw_rate)
+    return Reference(t, pos, zeros, zeros.copy(), yaw_from_rate(t, yaw_rate, yaw0), yaw_rate)
 
 
 def waypoints(t, points, *, speed, accel, yaw=0.0):
