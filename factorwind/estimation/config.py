@@ -118,17 +118,18 @@ class EstimatorConfig:
       ``accel_bias_walk`` (m/s² per √s); ``power_gain_sigma`` (prior σ of the
       gain), ``power_gain_walk`` (per √s, of the rotors' differences) and
       ``power_gain_common_walk`` (per √s, of the mean of the gains: the part
-      that trades with the vertical wind).  ``drag`` (a 6-vector: per body axis
-      the scale of the vehicle's linear drag D_l and the airframe's quadratic
-      coefficient c = ½ρC_D S, N s²/m²): prior mean 1 and the vehicle's (or
+      that trades with the vertical wind).  The default walk, 0.006/√s, is
+      what a figure of merit wandering by 3 % with a one-minute correlation
+      time needs (σ √(2/τ)); chosen on simulated training flights.
+    * The ``drag`` states (a 6-vector: per body axis the scale of the
+      vehicle's linear drag D_l and the airframe's quadratic coefficient
+      c = ½ρC_D S, N s²/m²): prior mean 1 and the vehicle's (or
       calibration's) c, σ ``drag_scale_sigma`` and ``drag_quadratic_sigma``,
       walks ``drag_scale_walk`` (per √s) and ``drag_quadratic_walk``
       (N s²/m² per √s).  Observable when the vehicle's velocity over the
-      ground changes faster than the wind (legs, turns); in a hover flight the
-      drag parameters trade with the wind speed and stay at their prior.
-      The default walk, 0.006/√s, is
-      what a figure of merit wandering by 3 % with a one-minute correlation
-      time needs (σ √(2/τ)); chosen on simulated training flights.
+      ground changes faster than the wind (legs, turns), or in hover through
+      the power factors when the figure of merit is right; with drag alone in
+      a hover flight they trade with the wind speed and stay at their prior.
     * ``power_gain_floor``: systematic accuracy of the power model, as a gain:
       added in quadrature to the estimated gains' σ and, as the consider σ of
       their common mode, to the vertical covariance.  With models matching the
@@ -203,9 +204,13 @@ class EstimatorConfig:
         if "drag" in self.self_calibration and self.drag_model != "linear":
             raise EstimationError(f"self-calibration 'drag' scales the linear (+ quadratic) drag model; "
                                   f"it does not apply to drag model {self.drag_model!r}")
-        for name in ("state_rate", "q_horizontal", "q_vertical", "wind_prior_sigma", "lag"):
+        for name in ("state_rate", "q_horizontal", "q_vertical", "wind_prior_sigma", "lag", "drag_scale_sigma",
+                     "drag_scale_walk", "drag_quadratic_sigma", "drag_quadratic_walk"):
             if not getattr(self, name) > 0:
                 raise EstimationError(f"{name}: expected a positive number, got {getattr(self, name)!r}")
+        for name in ("power_gain_floor", "force_bias_min_heading_range"):
+            if not getattr(self, name) >= 0:
+                raise EstimationError(f"{name}: expected a number >= 0, got {getattr(self, name)!r}")
 
     def with_(self, **changes) -> EstimatorConfig:
         return replace(self, **changes)
