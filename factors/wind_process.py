@@ -2,6 +2,13 @@
 
 Random walk: W_{k+1} − W_k ~ N(0, q² Δt) per axis, q the spectral density
 of the wind's rate in m/s per √s (``q_horizontal``, ``q_vertical``).
+Optionally robust: a Huber loss on the whitened step (threshold ``huber_k``
+in σ of one step) makes the increments Laplacian beyond k σ — the prior of
+total-variation smoothing — so that a gust front or a held wind step costs
+in proportion to its size instead of its square.  The wind then stays
+smooth where it is steady and still follows steps, and the linearised
+factor's weight (hence the covariance) reflects which of the two the data
+show.  GTSAM applies the loss to the norm of the whole whitened 3-vector.
 
 First-order Gauss–Markov with time constant τ and stationary σ_w:
 W_{k+1} = φ W_k + n, φ = e^{−Δt/τ}, Var n = σ_w² (1 − φ²).  For τ → ∞ with
@@ -20,9 +27,11 @@ def random_walk_sigmas(dt, q_horizontal, q_vertical):
     return np.array([q_horizontal, q_horizontal, q_vertical]) * np.sqrt(dt)
 
 
-def random_walk_factor(key_a, key_b, dt, q_horizontal, q_vertical):
-    """W_b − W_a ~ N(0, diag(q² Δt))."""
+def random_walk_factor(key_a, key_b, dt, q_horizontal, q_vertical, huber_k=None):
+    """W_b − W_a ~ N(0, diag(q² Δt)); with ``huber_k``, Huber beyond k σ of the step."""
     noise = gtsam.noiseModel.Diagonal.Sigmas(random_walk_sigmas(dt, q_horizontal, q_vertical))
+    if huber_k is not None:
+        noise = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(float(huber_k)), noise)
     return gtsam.BetweenFactorVector(key_a, key_b, np.zeros(3), noise)
 
 

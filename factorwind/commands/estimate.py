@@ -36,7 +36,9 @@ def add_arguments(p):
                    help="states estimated with the wind, comma-separated: force_bias, drag (linear-drag scale "
                         "and quadratic coefficients per body axis), power_gain (figure of merit per rotor), or "
                         "none (default force_bias); see docs/estimator.md, 'Self-calibration'")
-    p.add_argument("--no-huber", action="store_true", help="plain least squares instead of Huber factors")
+    p.add_argument("--no-huber", action="store_true",
+                   help="plain least squares: Gaussian power, drag and wind-process factors (no Huber loss; "
+                        "the process keeps its density, so steps are followed more slowly)")
     p.add_argument("--csv", help="also write the estimates as CSV")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
@@ -55,6 +57,7 @@ def config_from_args(args, flight, calibration=None):
         changes["drag_model"] = args.drag_model
     if args.no_huber:
         changes["huber_k"] = None
+        changes["process_huber_k"] = None
     if args.self_calibration is not None:
         value = args.self_calibration.strip()
         changes["self_calibration"] = () if value == "none" else tuple(

@@ -70,6 +70,14 @@ class EstimatorConfig:
       1/state_rate; the random walk links the intervals).
     * ``q_horizontal`` / ``q_vertical``: random-walk spectral density of the
       wind, m/s per √s: the wind's change over Δt has σ = q √Δt.
+    * ``process_huber_k``: Huber threshold of the random walk, in σ of one
+      step (None: Gaussian).  Beyond it the steps are Laplacian (the prior of
+      total-variation smoothing): steady wind stays smooth, a step or a gust
+      front is followed.  With it the density can be smaller; chosen together
+      on the tuning flights (paper-validation seed 1, paper-training seeds 11
+      and 12): q_h 0.6 Gaussian → 0.3 with k = 1 took the online horizontal
+      RMSE from 0.18 / 0.18 / 0.14 to 0.14 / 0.14 / 0.12 m/s and the smoothed
+      from 0.10 / 0.09 / 0.07 to 0.07 / 0.08 / 0.07.  Random walk only.
     * ``gauss_markov_tau``: if set (s), a first-order Gauss–Markov process with
       that time constant and stationary σ ``wind_sigma`` replaces the random walk.
     * ``wind_prior_sigma``: prior σ of the first wind state, m/s.
@@ -156,8 +164,9 @@ class EstimatorConfig:
 
     sources: tuple[str, ...] = SOURCES
     state_rate: float = 5.0
-    q_horizontal: float = 0.6
+    q_horizontal: float = 0.3
     q_vertical: float = 0.4
+    process_huber_k: float | None = 1.0
     gauss_markov_tau: float | None = None
     wind_sigma: float = 5.0
     wind_prior_sigma: float = 10.0
@@ -208,6 +217,8 @@ class EstimatorConfig:
                      "drag_scale_walk", "drag_quadratic_sigma", "drag_quadratic_walk"):
             if not getattr(self, name) > 0:
                 raise EstimationError(f"{name}: expected a positive number, got {getattr(self, name)!r}")
+        if self.process_huber_k is not None and not self.process_huber_k > 0:
+            raise EstimationError(f"process_huber_k: expected a positive number or None, got {self.process_huber_k!r}")
         for name in ("power_gain_floor", "force_bias_min_heading_range"):
             if not getattr(self, name) >= 0:
                 raise EstimationError(f"{name}: expected a number >= 0, got {getattr(self, name)!r}")

@@ -169,7 +169,7 @@ class _Builder:
         cfg, dt = self.cfg, self.inputs.dt
         if cfg.gauss_markov_tau is not None:
             return gauss_markov_factor(W(k - 1), W(k), dt, cfg.gauss_markov_tau, cfg.wind_sigma, cfg.wind_sigma)
-        return random_walk_factor(W(k - 1), W(k), dt, cfg.q_horizontal, cfg.q_vertical)
+        return random_walk_factor(W(k - 1), W(k), dt, cfg.q_horizontal, cfg.q_vertical, cfg.process_huber_k)
 
     def prior(self):
         return wind_prior(W(0), np.zeros(3), np.full(3, self.cfg.wind_prior_sigma))

@@ -191,6 +191,44 @@ def test_wind_process_factors():
     assert pr.error(v) == pytest.approx(0.5 * 14 / 4)
 
 
+def test_robust_random_walk_is_huber_on_the_whitened_step():
+    v = gtsam.Values()
+    v.insert(W(0), np.array([1.0, 2.0, 3.0]))
+    v.insert(W(1), np.array([1.5, 2.0, 2.0]))
+    u = np.hypot(0.5 / (2.0 * 0.5), 1.0 / (1.0 * 0.5))  # whitened step norm, beyond k = 1
+    rw = random_walk_factor(W(0), W(1), 0.25, 2.0, 1.0, huber_k=1.0)
+    assert rw.error(v) == pytest.approx(1.0 * (u - 0.5), rel=1e-9)
+    small = random_walk_factor(W(0), W(1), 0.25, 20.0, 10.0, huber_k=1.0)  # inside k: Gaussian
+    assert small.error(v) == pytest.approx(0.5 * (u / 10) ** 2, rel=1e-9)
+
+
+def _smooth_step(huber_k):
+    """Smooth noisy direct wind observations of a 3 m/s step with a random-walk prior (q 0.3, 5 Hz)."""
+    rng = np.random.default_rng(4)
+    n, dt = 120, 0.2
+    truth = np.zeros((n, 3))
+    truth[60:, 0] = 3.0
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    obs = gtsam.noiseModel.Isotropic.Sigma(3, 0.3)
+    for k in range(n):
+        graph.add(gtsam.PriorFactorVector(W(k), truth[k] + rng.normal(0, 0.3, 3), obs))
+        if k:
+            graph.add(random_walk_factor(W(k - 1), W(k), dt, 0.3, 0.3, huber_k=huber_k))
+        values.insert(W(k), np.zeros(3))
+    out = gtsam.LevenbergMarquardtOptimizer(graph, values).optimize()
+    est = np.array([out.atVector(W(k)) for k in range(n)])
+    return np.abs(est - truth)[:, 0]
+
+
+def test_robust_random_walk_follows_a_step_and_stays_smooth_where_steady():
+    gaussian, robust = _smooth_step(None), _smooth_step(1.0)
+    near = slice(55, 65)
+    # a Gaussian walk of this density smears the step over seconds; Huber increments keep it sharp
+    assert robust[near].max() < 0.5 * gaussian[near].max()
+    steady = np.r_[0:45, 75:120]
+    assert np.sqrt(np.mean(robust[steady] ** 2)) < 0.15  # observation noise 0.3, averaged by the prior
+
+
 def test_linear_plus_quadratic_drag_factor():
     from factors.drag_factor import drag_force_factor, drag_residual, quadratic_drag
 
