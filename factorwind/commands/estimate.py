@@ -81,6 +81,9 @@ def summary_lines(series) -> list[str]:
     lines = [f"{series.method}: {s['states']} wind states over {s['flight_seconds']:.1f} s, "
              f"compute {s['prepare_seconds'] + s['solve_seconds']:.2f} s "
              f"(real-time factor {s['real_time_factor']:.0f}x)"]
+    if "latency_seconds" in s:
+        lines.append(f"  stamps: the time each state stands for; an estimate exists {s['latency_seconds']:.2f} s "
+                     "after its stamp (plus compute)")
     if "power_samples" in s:
         lines.append(f"  power: {s['power_used']} rotor samples used, {s['power_vortex_ring']} in the vortex ring "
                      f"state and {s['power_windmill']} windmilling (excluded), {s['power_invalid']} invalid")

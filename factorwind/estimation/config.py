@@ -73,11 +73,15 @@ class EstimatorConfig:
     * ``process_huber_k``: Huber threshold of the random walk, in σ of one
       step (None: Gaussian).  Beyond it the steps are Laplacian (the prior of
       total-variation smoothing): steady wind stays smooth, a step or a gust
-      front is followed.  With it the density can be smaller; chosen together
-      on the tuning flights (paper-validation seed 1, paper-training seeds 11
-      and 12): q_h 0.6 Gaussian → 0.3 with k = 1 took the online horizontal
-      RMSE from 0.18 / 0.18 / 0.14 to 0.14 / 0.14 / 0.12 m/s and the smoothed
-      from 0.10 / 0.09 / 0.07 to 0.07 / 0.08 / 0.07.  Random walk only.
+      front is followed.  With it the density can be smaller.  Chosen
+      together with ``accel_bias_walk`` on the tuning flights (paper-validation
+      seed 1, paper-training seeds 11 and 12): q_h 0.6 Gaussian → 0.2 with
+      k = 1 (and the bias walk 2e-3 → 2e-4) took the online horizontal RMSE
+      from 0.18 / 0.18 / 0.14 to 0.08 / 0.09 / 0.08 m/s (with the online stamp
+      at the interval's middle, below) and the smoothed from 0.10 / 0.09 /
+      0.07 to 0.07 / 0.06 / 0.06, with 2σ coverage 0.96–0.99 (was 0.98–1.00:
+      the wider walk let the wind mimic a turning bias, so both looked less
+      certain than they were).  Random walk only.
     * ``gauss_markov_tau``: if set (s), a first-order Gauss–Markov process with
       that time constant and stationary σ ``wind_sigma`` replaces the random walk.
     * ``wind_prior_sigma``: prior σ of the first wind state, m/s.
@@ -123,7 +127,8 @@ class EstimatorConfig:
       fixed heading, the smoothed east wind was 0.4 m/s RMS off with it,
       0.14 without).  0 always estimates it.
     * ``accel_bias_sigma`` (m/s², prior σ per axis of force_bias / M) and
-      ``accel_bias_walk`` (m/s² per √s); ``power_gain_sigma`` (prior σ of the
+      ``accel_bias_walk`` (m/s² per √s: twice the simulated IMU's bias walk,
+      room for a slowly drifting force-model error); ``power_gain_sigma`` (prior σ of the
       gain), ``power_gain_walk`` (per √s, of the rotors' differences) and
       ``power_gain_common_walk`` (per √s, of the mean of the gains: the part
       that trades with the vertical wind).  The default walk, 0.006/√s, is
@@ -164,7 +169,7 @@ class EstimatorConfig:
 
     sources: tuple[str, ...] = SOURCES
     state_rate: float = 5.0
-    q_horizontal: float = 0.3
+    q_horizontal: float = 0.2
     q_vertical: float = 0.4
     process_huber_k: float | None = 1.0
     gauss_markov_tau: float | None = None
@@ -186,7 +191,7 @@ class EstimatorConfig:
     self_calibration: tuple[str, ...] = ("force_bias",)
     calibration_interval: float = 1.0
     accel_bias_sigma: float = 0.05
-    accel_bias_walk: float = 2e-3
+    accel_bias_walk: float = 2e-4
     drag_scale_sigma: float = 0.3
     drag_scale_walk: float = 1e-3
     drag_quadratic_sigma: float = 0.02

@@ -63,6 +63,7 @@ class GraphInputs:
     counts: dict = field(default_factory=dict)
     esc_t: np.ndarray | None = None
     p_meas: np.ndarray | None = None  # (N, n) measured aerodynamic power, W, for plots
+    power_delay: float = 0.0  # s, the causal ESC low-pass's group delay the power samples were binned back by
 
     @property
     def n_states(self) -> int:
@@ -75,6 +76,16 @@ class GraphInputs:
     @property
     def t_end(self) -> np.ndarray:
         return self.t_start + self.dt
+
+
+def power_filter_delay(cutoff_hz: float, sample_rate_hz: float) -> float:
+    """DC group delay (s) of the causal second-order Butterworth ESC low-pass: √2 / (2π f_c).
+
+    0 when the cutoff is at or above the Nyquist rate (the filter is then skipped).
+    """
+    if cutoff_hz >= sample_rate_hz / 2:
+        return 0.0
+    return float(np.sqrt(2.0) / (2.0 * np.pi * cutoff_hz))
 
 
 def _state_index(t, t0, dt, n_states):
@@ -136,8 +147,15 @@ def _build_power(inputs, flight, vehicle, cfg, causal, cal):
     esc = flight.esc
     t = esc.t
     n_states, dt = inputs.n_states, inputs.dt
-    inside = (t >= inputs.t_start[0]) & (t < inputs.t_end[-1])
     fs = 1.0 / np.median(np.diff(t))
+    # Online, every input of the power model passes the causal low-pass below, which delays it by its
+    # DC group delay √2 / (2π f_c) (0.11 s at 2 Hz): a filtered sample at t tells of the wind at
+    # t − delay, so it is binned there (zero-phase offline: no delay).  Without this the online
+    # vertical wind lagged by the delay (on the tuning flights 0.13 m/s RMS against 0.08 with it).
+    delay = power_filter_delay(cfg.esc_cutoff, fs) if causal else 0.0
+    inputs.power_delay = delay
+    t_ref = t - delay
+    inside = (t_ref >= inputs.t_start[0]) & (t_ref < inputs.t_end[-1])
     # ϖ̇ takes the current's low-pass too: the current carries the rotor's inertial torque I_r ϖ̇, and
     # subtracting a less filtered ϖ̇ from a filtered current leaves a residual in every manoeuvre
     w_dot = rotor_acceleration(t, esc.rotor_speed, causal=causal,
@@ -198,7 +216,7 @@ def _build_power(inputs, flight, vehicle, cfg, causal, cal):
     # an ESC gap: samples right after it have a derivative across the gap
     valid &= gap_mask(t, t, max_gap=5.0 / fs)[:, None]
     inputs.esc_t, inputs.p_meas = t, p_meas
-    k = _state_index(t, inputs.t_start[0], dt, n_states)
+    k = _state_index(t_ref, inputs.t_start[0], dt, n_states)
     n_rot = vehicle.n_rotors
     kk = np.repeat(k, n_rot)[valid.ravel()]
     flat = valid.ravel()

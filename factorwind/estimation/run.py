@@ -500,7 +500,10 @@ def estimate(flight, *, method: str = "online", config: EstimatorConfig | None =
             want = ("now",) if method == "online" else ("lagged",)
             now, now_cov, lagged, lagged_cov, timings, calib, _ = _online(builder, bar, want)
             if method == "online":
-                series = WindSeries(method, inputs.t_end, now, now_cov, update_seconds=timings)
+                # stamped at the time the state stands for (its interval's middle, like PX4's
+                # timestamp_sample); it exists `latency_seconds` later (summary)
+                series = WindSeries(method, inputs.t_mid, now, now_cov, update_seconds=timings)
+                series.summary["latency_seconds"] = 0.5 * inputs.dt + inputs.power_delay
             else:
                 series = WindSeries(method, inputs.t_mid, lagged, lagged_cov, update_seconds=timings)
         solve = time.perf_counter() - tic

@@ -26,8 +26,11 @@ def _errors(series, truth=wind_fn, skip=2.0):
     return series.wind[keep] - truth(series.t[keep]), series.sigma[keep]
 
 
-# the synthetic flight has the vehicle file's exact figure of merit: no power-gain states
-EXACT_FM = dict(noise=NOISE, self_calibration=("force_bias",), power_gain_sigma=0.0)
+# the synthetic flight has the vehicle file's exact figure of merit: no power-gain states.  Its wind
+# changes smoothly at up to 0.2 m/s², faster than the default walk (0.2 m/s/√s) expects and too
+# smoothly for the Huber tails to take it up: the walk is set to match it, as a user would.
+EXACT_FM = dict(noise=NOISE, self_calibration=("force_bias",), power_gain_sigma=0.0, q_horizontal=0.6,
+                q_vertical=0.6)
 
 
 @pytest.mark.parametrize("method", ["online", "fixed-lag", "smooth"])
@@ -101,7 +104,9 @@ def test_gap_widens_the_covariance_and_does_not_crash(flight):
     for name in ("t", "accel", "gyro"):
         setattr(f.imu, name, getattr(flight.imu, name)[~cut_imu])
     s = estimate(f, method="online", config=EstimatorConfig(noise=NOISE))
-    inside = (s.t > 12.0) & (s.t < 13.0)
+    # stamps are interval middles; online, power samples move back by the ESC filter's delay (0.11 s),
+    # so the last interval of the gap already holds samples from after it
+    inside = (s.t > 12.0) & (s.t < 12.7)
     before = (s.t > 8.0) & (s.t < 10.0)
     assert np.all(np.isfinite(s.wind))
     assert np.min(s.sigma[inside, 2]) > 2 * np.max(s.sigma[before, 2])
@@ -150,3 +155,33 @@ def test_unestimated_force_bias_widens_the_horizontal_sigma():
     assert h_skipped > 1.5 * np.median(ignored.sigma[:, :2])
     # about the prior's effect: σ_B / (∂f/∂w) = M σ_a / (|D| Σϖ)
     assert skipped.summary["consider_force_bias_sigma"] == pytest.approx(HEXA.mass * 0.05)
+
+
+def _crossing(series, level):
+    """Time at which the vertical estimate first passes ``level`` (linear between stamps)."""
+    w = series.wind[:, 2]
+    k = int(np.flatnonzero((series.t > 10.0) & (w < level))[0])
+    return series.t[k - 1] + (level - w[k - 1]) / (w[k] - w[k - 1]) * (series.t[k] - series.t[k - 1])
+
+
+def test_online_vertical_is_not_late_by_the_esc_filter_delay():
+    from scipy.signal import butter, group_delay
+
+    from factorwind.estimation.measurements import power_filter_delay
+
+    # the DC group delay of the causal 2nd-order Butterworth, against scipy's
+    b, a = butter(2, 2.0 / (83.0 / 2))
+    assert power_filter_delay(2.0, 83.0) == pytest.approx(group_delay((b, a), [1e-4])[1][0] / 83.0, rel=0.01)
+    assert power_filter_delay(50.0, 83.0) == 0.0  # above Nyquist the filter is skipped
+
+    def updraft(t):  # 1 m/s updraft ramping in over 12-13 s
+        return np.c_[3 + 0 * t, -2 + 0 * t, -np.clip(t - 12.0, 0.0, 1.0)]
+
+    f = make_flight(HEXA, updraft, duration=20.0, seed=5)
+    online = estimate(f, method="online", config=EstimatorConfig(**EXACT_FM))
+    smooth = estimate(f, method="smooth", config=EstimatorConfig(**EXACT_FM))
+    # stamped at the time each state stands for, power binned back by the causal filter's delay, the
+    # online estimate passes mid-ramp when the truth does (without the delay it was ~0.1 s late)
+    assert abs(_crossing(online, -0.5) - 12.5) < 0.05
+    assert abs(_crossing(smooth, -0.5) - 12.5) < 0.05
+    assert online.summary["latency_seconds"] == pytest.approx(0.1 + power_filter_delay(2.0, 83.0), abs=0.01)
