@@ -8,7 +8,10 @@ total-variation smoothing — so that a gust front or a held wind step costs
 in proportion to its size instead of its square.  The wind then stays
 smooth where it is steady and still follows steps, and the linearised
 factor's weight (hence the covariance) reflects which of the two the data
-show.  GTSAM applies the loss to the norm of the whole whitened 3-vector.
+show.  GTSAM applies a robust loss to the norm of a factor's whole whitened
+error, so the horizontal and the vertical step are two factors: a
+horizontal step must not loosen the vertical (with drag alone, whose
+vertical information is weak, one factor let the vertical wander by 2 m/s).
 
 First-order Gauss–Markov with time constant τ and stationary σ_w:
 W_{k+1} = φ W_k + n, φ = e^{−Δt/τ}, Var n = σ_w² (1 − φ²).  For τ → ∞ with
@@ -27,12 +30,29 @@ def random_walk_sigmas(dt, q_horizontal, q_vertical):
     return np.array([q_horizontal, q_horizontal, q_vertical]) * np.sqrt(dt)
 
 
-def random_walk_factor(key_a, key_b, dt, q_horizontal, q_vertical, huber_k=None):
-    """W_b − W_a ~ N(0, diag(q² Δt)); with ``huber_k``, Huber beyond k σ of the step."""
+_FREE = 1e6  # σ factor of the components a partial step factor leaves out (they weigh 1e-12)
+
+
+def random_walk_factor(key_a, key_b, dt, q_horizontal, q_vertical):
+    """W_b − W_a ~ N(0, diag(q² Δt)), Gaussian."""
     noise = gtsam.noiseModel.Diagonal.Sigmas(random_walk_sigmas(dt, q_horizontal, q_vertical))
-    if huber_k is not None:
-        noise = gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(float(huber_k)), noise)
     return gtsam.BetweenFactorVector(key_a, key_b, np.zeros(3), noise)
+
+
+def robust_random_walk_factors(key_a, key_b, dt, q_horizontal, q_vertical, huber_k):
+    """[horizontal, vertical] step factors, each Huber beyond ``huber_k`` σ of its own whitened step.
+
+    Each is a 3-vector ``BetweenFactorVector`` (C++) whose other components
+    get σ × 1e6, so it carries only its own part of the step.
+    """
+    sig = random_walk_sigmas(dt, q_horizontal, q_vertical)
+    huber = gtsam.noiseModel.mEstimator.Huber.Create(float(huber_k))
+    out = []
+    for keep in (np.array([1.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])):
+        part = np.where(keep > 0, sig, sig * _FREE)
+        noise = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Diagonal.Sigmas(part))
+        out.append(gtsam.BetweenFactorVector(key_a, key_b, np.zeros(3), noise))
+    return out
 
 
 def gauss_markov_factor(key_a, key_b, dt, tau, sigma_horizontal, sigma_vertical, mean=None):

@@ -24,7 +24,7 @@ from gtsam.symbol_shorthand import B, G, S, W
 from factors.drag_factor import drag_force_factor, drag_residual, linear_factor, px4_drag_factor
 from factors.momentum import NORMAL
 from factors.power_factor import freeze_states, operating_states, power_factor, power_model
-from factors.wind_process import gauss_markov_factor, random_walk_factor, wind_prior
+from factors.wind_process import gauss_markov_factor, random_walk_factor, robust_random_walk_factors, wind_prior
 from factorwind.errors import EstimationError
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.measurements import GraphInputs, build_inputs
@@ -165,11 +165,14 @@ class _Builder:
                                            vehicle.drag.px4_mcoef, vehicle.air_density, d.accel_sigma[k]))
         return out
 
-    def process_factor(self, k: int):
+    def process_factors(self, k: int) -> list:
         cfg, dt = self.cfg, self.inputs.dt
         if cfg.gauss_markov_tau is not None:
-            return gauss_markov_factor(W(k - 1), W(k), dt, cfg.gauss_markov_tau, cfg.wind_sigma, cfg.wind_sigma)
-        return random_walk_factor(W(k - 1), W(k), dt, cfg.q_horizontal, cfg.q_vertical, cfg.process_huber_k)
+            return [gauss_markov_factor(W(k - 1), W(k), dt, cfg.gauss_markov_tau, cfg.wind_sigma, cfg.wind_sigma)]
+        if cfg.process_huber_k is not None:
+            return robust_random_walk_factors(W(k - 1), W(k), dt, cfg.q_horizontal, cfg.q_vertical,
+                                              cfg.process_huber_k)
+        return [random_walk_factor(W(k - 1), W(k), dt, cfg.q_horizontal, cfg.q_vertical)]
 
     def prior(self):
         return wind_prior(W(0), np.zeros(3), np.full(3, self.cfg.wind_prior_sigma))
@@ -179,7 +182,7 @@ class _Builder:
 
         ``reference_wind`` is where the power samples' operating states are judged.
         """
-        factors = [self.prior() if k == 0 else self.process_factor(k)]
+        factors = [self.prior()] if k == 0 else self.process_factors(k)
         keys = [W(k)]
         if self.epoch_start(k):
             cf, ck = self.calibration_variables(k)
@@ -413,6 +416,33 @@ def _consider_force_bias(series: WindSeries, inputs: GraphInputs, cfg: Estimator
     series.summary["consider_force_bias_sigma"] = sigma_b
 
 
+def _consider_thrust(series: WindSeries, inputs: GraphInputs, cfg: EstimatorConfig, vehicle) -> None:
+    """Drag alone: add the vertical force model's error to the covariance (a consider parameter).
+
+    The drag factors carry ``thrust_sigma_rel`` × weight on their body-z force
+    as if it were independent per interval, but a thrust-coefficient error is
+    one error for the whole flight, so it does not average out; through the
+    weak vertical drag it moves the wind by Δw = −J⁻¹ ΔF (J = ∂r/∂W at the
+    estimate).  With power as a source the vertical comes from the power
+    factors and this is not added.
+    """
+    d = inputs.drag
+    if d is None or cfg.drag_model != "linear" or cfg.thrust_sigma_rel <= 0:
+        return
+    sigma_f = cfg.thrust_sigma_rel * vehicle.weight
+    quad = vehicle.quadratic_drag_coefficient
+    for k in np.flatnonzero(d.ok):
+        if not np.all(np.isfinite(series.wind[k])):
+            continue
+        _, J = drag_residual(series.wind[k], np.zeros(3), d.A[k], d.b[k], d.R_bn[k], d.velocity[k], quad)
+        try:
+            m = np.linalg.solve(J, np.array([0.0, 0.0, sigma_f]))
+        except np.linalg.LinAlgError:
+            continue
+        series.covariance[k] += np.outer(m, m)
+    series.summary["consider_thrust_sigma"] = sigma_f
+
+
 def _consider_vertical(series: WindSeries, inputs: GraphInputs, cfg: EstimatorConfig, vehicle) -> None:
     """Add to the vertical variance what the power factors take as known (consider parameters).
 
@@ -512,6 +542,8 @@ def estimate(flight, *, method: str = "online", config: EstimatorConfig | None =
             _consider_force_bias(series, inputs, cfg, vehicle)
         if "power" in cfg.sources:
             _consider_vertical(series, inputs, cfg, vehicle)
+        else:
+            _consider_thrust(series, inputs, cfg, vehicle)
     finally:
         if bar is not None:
             bar.close()

@@ -10,7 +10,7 @@ from factors import drag, momentum
 from factors.drag_factor import airspeed_factor, linear_drag_factor, px4_drag_factor, px4_drag_residual
 from factors.kinematics import rotor_air_velocity
 from factors.power_factor import PowerBlock, power_factor, power_model, whitened_residual
-from factors.wind_process import gauss_markov_factor, random_walk_factor, wind_prior
+from factors.wind_process import gauss_markov_factor, random_walk_factor, robust_random_walk_factors, wind_prior
 
 RHO = 1.225
 
@@ -191,15 +191,24 @@ def test_wind_process_factors():
     assert pr.error(v) == pytest.approx(0.5 * 14 / 4)
 
 
-def test_robust_random_walk_is_huber_on_the_whitened_step():
+def test_robust_random_walk_is_huber_on_each_whitened_part_of_the_step():
     v = gtsam.Values()
     v.insert(W(0), np.array([1.0, 2.0, 3.0]))
     v.insert(W(1), np.array([1.5, 2.0, 2.0]))
-    u = np.hypot(0.5 / (2.0 * 0.5), 1.0 / (1.0 * 0.5))  # whitened step norm, beyond k = 1
-    rw = random_walk_factor(W(0), W(1), 0.25, 2.0, 1.0, huber_k=1.0)
-    assert rw.error(v) == pytest.approx(1.0 * (u - 0.5), rel=1e-9)
-    small = random_walk_factor(W(0), W(1), 0.25, 20.0, 10.0, huber_k=1.0)  # inside k: Gaussian
-    assert small.error(v) == pytest.approx(0.5 * (u / 10) ** 2, rel=1e-9)
+    # whitened steps: horizontal (0.5 / (2 √0.25), 0) → 0.5 inside k = 1; vertical 1 / (1 √0.25) = 2 beyond
+    horizontal, vertical = robust_random_walk_factors(W(0), W(1), 0.25, 2.0, 1.0, huber_k=1.0)
+    assert horizontal.error(v) == pytest.approx(0.5 * 0.5**2, rel=1e-6)
+    assert vertical.error(v) == pytest.approx(1.0 * (2.0 - 0.5), rel=1e-6)
+    # a large horizontal step leaves the vertical factor's weight alone
+    big = gtsam.Values()
+    big.insert(W(0), np.zeros(3))
+    big.insert(W(1), np.array([5.0, 0.0, 0.1]))
+    for f, lin in ((vertical, 1.0), (horizontal, None)):
+        A, b = f.linearize(big).jacobian()
+        if lin:
+            assert A[2, 5] == pytest.approx(1.0 / (1.0 * 0.5), rel=1e-6)  # full Gaussian weight
+        else:
+            assert A[0, 3] < 0.5 * 1.0 / (2.0 * 0.5)  # down-weighted by Huber
 
 
 def _smooth_step(huber_k):
@@ -213,7 +222,10 @@ def _smooth_step(huber_k):
     for k in range(n):
         graph.add(gtsam.PriorFactorVector(W(k), truth[k] + rng.normal(0, 0.3, 3), obs))
         if k:
-            graph.add(random_walk_factor(W(k - 1), W(k), dt, 0.3, 0.3, huber_k=huber_k))
+            step = (robust_random_walk_factors(W(k - 1), W(k), dt, 0.3, 0.3, huber_k) if huber_k
+                    else [random_walk_factor(W(k - 1), W(k), dt, 0.3, 0.3)])
+            for f in step:
+                graph.add(f)
         values.insert(W(k), np.zeros(3))
     out = gtsam.LevenbergMarquardtOptimizer(graph, values).optimize()
     est = np.array([out.atVector(W(k)) for k in range(n)])

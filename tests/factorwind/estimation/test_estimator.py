@@ -185,3 +185,15 @@ def test_online_vertical_is_not_late_by_the_esc_filter_delay():
     assert abs(_crossing(online, -0.5) - 12.5) < 0.05
     assert abs(_crossing(smooth, -0.5) - 12.5) < 0.05
     assert online.summary["latency_seconds"] == pytest.approx(0.1 + power_filter_delay(2.0, 83.0), abs=0.01)
+
+
+def test_drag_alone_reports_the_vertical_as_barely_determined(flight):
+    # the thrust-model error (10 % of the weight) is one error for the whole flight: through the weak
+    # vertical drag it leaves the vertical wind to metres per second, and the covariance says so
+    drag = estimate(flight, method="smooth", config=EstimatorConfig(**EXACT_FM, sources=("drag",)))
+    both = estimate(flight, method="smooth", config=EstimatorConfig(**EXACT_FM))
+    assert drag.summary["consider_thrust_sigma"] == pytest.approx(0.1 * HEXA.weight)
+    assert "consider_thrust_sigma" not in both.summary
+    assert np.median(drag.sigma[:, 2]) > 1.0 > 5 * np.median(both.sigma[:, 2])
+    err, sig = _errors(drag)
+    assert np.mean(np.abs(err[:, 2]) < 2 * sig[:, 2]) > 0.95
