@@ -166,7 +166,8 @@ How each row is made:
   covariance; the other baselines have none, hence the dashes.
 * The windowed baselines (all but `px4-ekf`) are centred windows: each estimate uses 0.5 s of
   data after its time, so they compare with the graph's fixed-lag and smooth rows; the graph's
-  online rows and `px4-ekf` are causal.
+  online rows and `px4-ekf` are causal (the online estimate is stamped at the time its state
+  stands for and exists 0.21 s later: half a 0.2 s interval and the ESC filter's delay).
 * Scores: `factorwind.evaluation.metrics` against `/wind/truth`, leaving out the first
   {skip:g} s; windows a baseline could not solve are left out of its score.
 """
