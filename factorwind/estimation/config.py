@@ -81,7 +81,11 @@ class EstimatorConfig:
       at the interval's middle, below) and the smoothed from 0.10 / 0.09 /
       0.07 to 0.07 / 0.06 / 0.06, with 2σ coverage 0.96–0.99 (was 0.98–1.00:
       the wider walk let the wind mimic a turning bias, so both looked less
-      certain than they were).  Random walk only.
+      certain than they were).  Horizontal and vertical steps are separate
+      factors, each with its own loss.  Random walk only.  The price: a wind
+      that drifts smoothly faster than q allows is followed late (a 0.2 m/s²
+      sinusoid: 0.17 m/s RMS online against 0.07 at q 0.6); set q to the
+      wind's variability where that is known (strong turbulence, fast flight).
     * ``gauss_markov_tau``: if set (s), a first-order Gauss–Markov process with
       that time constant and stationary σ ``wind_sigma`` replaces the random walk.
     * ``wind_prior_sigma``: prior σ of the first wind state, m/s.
