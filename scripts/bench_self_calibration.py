@@ -18,7 +18,8 @@ quadratic drag, 3 % figure-of-merit drift), or with ``--ideal`` nothing else
 * ``self-cal drag``: the file, drag scale and quadratic drag estimated in the graph
   (horizontal wind from drag, power vertical only: the default split);
 * ``self-cal drag+FM``: also the per-rotor power gains (figure of merit), prior σ 0.2,
-  power informing the horizontal too, ESC low-pass 1 Hz.
+  power informing the horizontal too, ESC low-pass 1 Hz; the gains walk as the simulated
+  figure of merit drifts (the estimator's defaults), or nearly not at all with ``--ideal``.
 
 Prints per row horizontal and vertical RMSE (m/s), 2σ coverage N/E/D, the
 estimated horizontal drag scales and mean power gain with σ (truth: 1.2 and
@@ -46,8 +47,11 @@ from factorwind.vehicle import bundled_vehicle_path, vehicle_from_toml
 SELF_CAL = dict(drag_sigma_rel=0.03)
 # free gains want a narrower ESC low-pass: their bias grows with the noise bandwidth (true vehicle, ideal,
 # seed 21: common gain -0.6 / -1.5 / -2.6 % at 1 / 2 / 4 Hz)
-GAINS = dict(power_gain_sigma=0.2, power_gain_common_walk=1e-4, power_gain_walk=1e-3, hold_power_gains=False,
-             power_horizontal=True, esc_cutoff=1.0)
+GAINS = dict(power_gain_sigma=0.2, hold_power_gains=False, power_horizontal=True, esc_cutoff=1.0)
+# the gains walk as the simulated figure of merit does: the estimator's defaults (3 %, 60 s drift per rotor:
+# 6e-3/√s each, 2.5e-3/√s for their mean) with the default mismatch; nearly still in the ideal case (no drift)
+DRIFT_WALKS = dict(power_gain_walk=6e-3, power_gain_common_walk=2.5e-3)
+STILL_WALKS = dict(power_gain_walk=1e-3, power_gain_common_walk=1e-4)
 
 
 def hexa(drag_scale: float, fm: float):
@@ -65,6 +69,7 @@ def main() -> None:
     ap.add_argument("--ideal", action="store_true", help="no model mismatch beyond the coefficients")
     args = ap.parse_args()
     mismatch = Mismatch.none() if args.ideal else None
+    walks = STILL_WALKS if args.ideal else DRIFT_WALKS
     truth, file = hexa(1.2, 0.7), hexa(1.0, 0.6)
     with tempfile.TemporaryDirectory() as tmp:
         train = Path(tmp) / "train.mcap"
@@ -83,7 +88,7 @@ def main() -> None:
                 "calibrated (truth)": dict(vehicle=file, calibration=cal, cfg=cal.config_changes()),
                 "file": dict(vehicle=file, cfg={}),
                 "self-cal drag": dict(vehicle=file, cfg=SELF_CAL | dict(self_calibration=("force_bias", "drag"))),
-                "self-cal drag+FM": dict(vehicle=file, cfg=SELF_CAL | GAINS | dict(
+                "self-cal drag+FM": dict(vehicle=file, cfg=SELF_CAL | GAINS | walks | dict(
                     self_calibration=("force_bias", "drag", "power_gain"))),
             }
             ref = None

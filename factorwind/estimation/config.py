@@ -137,7 +137,11 @@ class EstimatorConfig:
       ``power_gain_common_walk`` (per √s, of the mean of the gains: the part
       that trades with the vertical wind).  The default walk, 0.006/√s, is
       what a figure of merit wandering by 3 % with a one-minute correlation
-      time needs (σ √(2/τ)); chosen on simulated training flights.
+      time needs (σ √(2/τ)); the mean of n rotors drifting independently so
+      walks by that / √n, 0.0025/√s for six (until 2026-12-13 the common walk
+      was 0.006 too: on a simulated legs flight with that drift it let the
+      gains' mean settle 10 % off and the vertical 1.2 m/s, against 0.3 % and
+      0.22 m/s at 0.0025).
     * The ``drag`` states (a 6-vector: per body axis the scale of the
       vehicle's linear drag D_l and the airframe's quadratic coefficient
       c = ½ρC_D S, N s²/m²): prior mean 1 and the vehicle's (or
@@ -202,7 +206,7 @@ class EstimatorConfig:
     drag_quadratic_walk: float = 1e-4
     power_gain_sigma: float = 0.03
     power_gain_walk: float = 6e-3
-    power_gain_common_walk: float = 6e-3
+    power_gain_common_walk: float = 2.5e-3
     power_gain_floor: float = 0.01
     thrust_sigma_rel: float = 0.1
     power_horizontal: bool = False
