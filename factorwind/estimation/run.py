@@ -390,19 +390,11 @@ def _smooth(builder: _Builder, progress=None, max_iterations=30, tol=1e-4, max_r
     return wind, cov, iterations, calib
 
 
-def _consider_force_bias(series: WindSeries, inputs: GraphInputs, cfg: EstimatorConfig, vehicle) -> None:
-    """Add an unestimated horizontal force bias to the covariance (a consider parameter).
-
-    The bias the ``force_bias`` state would carry (prior σ = M ``accel_bias_sigma``
-    per horizontal body axis) is still there when it is not estimated; through the
-    drag residual it moves the wind by Δw = −J⁻¹ ΔB (J = ∂r/∂W at the estimate),
-    alike for every interval flown at one heading, so it does not average out.
-    """
+def _add_force_consider(series: WindSeries, inputs: GraphInputs, vehicle, cov_force: np.ndarray) -> None:
+    """Add a body-frame force error of covariance ``cov_force`` (3×3, N²), one for the whole flight, to the
+    wind covariance of every drag interval: through the drag residual it moves the wind by Δw = −J⁻¹ ΔF
+    (J = ∂r/∂W at the estimate), alike for every interval, so it does not average out."""
     d = inputs.drag
-    if d is None or cfg.drag_model != "linear" or cfg.accel_bias_sigma <= 0:
-        return
-    sigma_b = vehicle.mass * cfg.accel_bias_sigma
-    cov_b = np.diag([sigma_b**2, sigma_b**2, 0.0])
     quad = vehicle.quadratic_drag_coefficient
     for k in np.flatnonzero(d.ok):
         if not np.all(np.isfinite(series.wind[k])):
@@ -412,7 +404,20 @@ def _consider_force_bias(series: WindSeries, inputs: GraphInputs, cfg: Estimator
             M = np.linalg.solve(J, np.eye(3))
         except np.linalg.LinAlgError:
             continue
-        series.covariance[k] += M @ cov_b @ M.T
+        series.covariance[k] += M @ cov_force @ M.T
+
+
+def _consider_force_bias(series: WindSeries, inputs: GraphInputs, cfg: EstimatorConfig, vehicle) -> None:
+    """Add an unestimated horizontal force bias to the covariance (a consider parameter).
+
+    The bias the ``force_bias`` state would carry (prior σ = M ``accel_bias_sigma``
+    per horizontal body axis) is still there when it is not estimated, alike for
+    every interval flown at one heading.
+    """
+    if inputs.drag is None or cfg.drag_model != "linear" or cfg.accel_bias_sigma <= 0:
+        return
+    sigma_b = vehicle.mass * cfg.accel_bias_sigma
+    _add_force_consider(series, inputs, vehicle, np.diag([sigma_b**2, sigma_b**2, 0.0]))
     series.summary["consider_force_bias_sigma"] = sigma_b
 
 
@@ -421,25 +426,14 @@ def _consider_thrust(series: WindSeries, inputs: GraphInputs, cfg: EstimatorConf
 
     The drag factors carry ``thrust_sigma_rel`` × weight on their body-z force
     as if it were independent per interval, but a thrust-coefficient error is
-    one error for the whole flight, so it does not average out; through the
-    weak vertical drag it moves the wind by Δw = −J⁻¹ ΔF (J = ∂r/∂W at the
-    estimate).  With power as a source the vertical comes from the power
-    factors and this is not added.
+    one error for the whole flight, and through the weak vertical drag it moves
+    the wind by metres per second.  With power as a source the vertical comes
+    from the power factors and this is not added.
     """
-    d = inputs.drag
-    if d is None or cfg.drag_model != "linear" or cfg.thrust_sigma_rel <= 0:
+    if inputs.drag is None or cfg.drag_model != "linear" or cfg.thrust_sigma_rel <= 0:
         return
     sigma_f = cfg.thrust_sigma_rel * vehicle.weight
-    quad = vehicle.quadratic_drag_coefficient
-    for k in np.flatnonzero(d.ok):
-        if not np.all(np.isfinite(series.wind[k])):
-            continue
-        _, J = drag_residual(series.wind[k], np.zeros(3), d.A[k], d.b[k], d.R_bn[k], d.velocity[k], quad)
-        try:
-            m = np.linalg.solve(J, np.array([0.0, 0.0, sigma_f]))
-        except np.linalg.LinAlgError:
-            continue
-        series.covariance[k] += np.outer(m, m)
+    _add_force_consider(series, inputs, vehicle, np.diag([0.0, 0.0, sigma_f**2]))
     series.summary["consider_thrust_sigma"] = sigma_f
 
 
