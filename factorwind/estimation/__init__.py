@@ -8,9 +8,14 @@ The graph holds one wind variable W(k) (NED, m/s) per wind-state interval
 (``EstimatorConfig.state_rate``), a rotor-power factor over all rotors and ESC
 samples of the interval, a drag factor over its IMU samples, and the wind
 process between consecutive states.  See ``docs/estimator.md``.
+
+Samples that arrive one by one (onboard, or from a live bus) go to
+:class:`~factorwind.estimation.stream.OnlineEstimator` instead: push IMU, ESC
+and pose samples, pull the wind and its covariance after every update.
 """
 
 from factorwind.estimation.config import EstimatorConfig, SensorNoise
 from factorwind.estimation.run import METHODS, WindSeries, estimate
+from factorwind.estimation.stream import Estimate, OnlineEstimator
 
-__all__ = ["EstimatorConfig", "SensorNoise", "WindSeries", "estimate", "METHODS"]
+__all__ = ["EstimatorConfig", "SensorNoise", "WindSeries", "estimate", "METHODS", "OnlineEstimator", "Estimate"]

@@ -93,8 +93,13 @@ def _state_index(t, t0, dt, n_states):
     return np.clip(k, 0, n_states - 1)
 
 
-def build_inputs(flight, vehicle, config, *, causal: bool, calibration=None) -> GraphInputs:
+def build_inputs(flight, vehicle, config, *, causal: bool, calibration=None,
+                 grid: tuple[float, int] | None = None) -> GraphInputs:
     """Prepare the graph inputs for ``flight`` (a :class:`factorwind.flightlog.Flight`).
+
+    ``grid`` (first interval's start, s; number of intervals) overrides the
+    intervals the flight's spans imply: a streaming estimator builds one
+    interval at a time from a window of recent samples.
 
     ``vehicle`` carries the coefficients to use (a calibration already applied
     to it); ``calibration`` adds what a vehicle file cannot hold: the force
@@ -131,6 +136,8 @@ def build_inputs(flight, vehicle, config, *, causal: bool, calibration=None) -> 
     t1 = min(s[-1] for s in spans)
     dt = 1.0 / config.state_rate
     n_states = int(np.floor((t1 - t0) / dt))
+    if grid is not None:
+        t0, n_states = float(grid[0]), int(grid[1])
     if n_states < 1:
         raise EstimationError(f"{flight.path}: the flight is shorter than one wind-state interval ({dt:g} s)")
     inputs = GraphInputs(t_start=t0 + dt * np.arange(n_states), dt=dt)

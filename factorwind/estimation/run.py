@@ -61,13 +61,18 @@ class _Builder:
     calibration epoch j, each chain linked by a random walk.
     """
 
-    def __init__(self, inputs: GraphInputs, cfg: EstimatorConfig, vehicle):
+    def __init__(self, inputs: GraphInputs, cfg: EstimatorConfig, vehicle, *, k0: int = 0, t0: float | None = None,
+                 chains: tuple[bool, bool, bool] | None = None):
+        """``k0``: the global index of the inputs' first state and ``t0`` the time of global state 0 (a
+        streaming estimator builds one interval at a time); ``chains``: (force bias, power gain, drag)
+        chains on or off regardless of which data this stretch holds."""
         self.inputs, self.cfg, self.vehicle = inputs, cfg, vehicle
-        self.bias = "force_bias" in cfg.self_calibration and inputs.drag is not None \
-            and cfg.drag_model == "linear"
-        self.gain = "power_gain" in cfg.self_calibration and any(b is not None for b in inputs.power)
-        self.drag_params = "drag" in cfg.self_calibration and inputs.drag is not None \
-            and cfg.drag_model == "linear"
+        self.k0 = k0
+        if chains is None:
+            chains = ("force_bias" in cfg.self_calibration and inputs.drag is not None and cfg.drag_model == "linear",
+                      "power_gain" in cfg.self_calibration and any(b is not None for b in inputs.power),
+                      "drag" in cfg.self_calibration and inputs.drag is not None and cfg.drag_model == "linear")
+        self.bias, self.gain, self.drag_params = chains
         self.quad = vehicle.quadratic_drag_coefficient
         # The gains' common mode trades with the vertical wind, so letting it walk lets the
         # vertical estimate drift with it; it keeps its prior (S(0)) but walks only by
@@ -78,12 +83,20 @@ class _Builder:
         cov = (cfg.power_gain_walk * step) ** 2 * (np.eye(n) - mean)
         cov += (cfg.power_gain_common_walk * step) ** 2 * n * mean
         self.gain_walk_noise = gtsam.noiseModel.Gaussian.Covariance(cov)
-        rel = (inputs.t_start - inputs.t_start[0]) / cfg.calibration_interval
-        self.epoch = np.floor(rel + 1e-9).astype(int)
+        t0 = inputs.t_start[0] if t0 is None else t0
+        rel = (np.r_[inputs.t_start[0] - inputs.dt, inputs.t_start] - t0) / cfg.calibration_interval
+        epoch = np.floor(rel + 1e-9).astype(int)
+        self.epoch, self._epoch_before = epoch[1:], int(epoch[0])
         self.n = vehicle.n_rotors
 
+    def key(self, k: int) -> int:
+        """The wind variable of local state k."""
+        return W(self.k0 + k)
+
     def epoch_start(self, k: int) -> bool:
-        return k == 0 or self.epoch[k] != self.epoch[k - 1]
+        if self.k0 + k == 0:
+            return True
+        return self.epoch[k] != (self.epoch[k - 1] if k > 0 else self._epoch_before)
 
     def calibration_variables(self, k: int):
         """Factors, values and keys for the calibration epoch starting at state k."""
@@ -138,41 +151,42 @@ class _Builder:
         if block is not None:
             freeze_states(block, np.zeros(3) if reference_wind is None else reference_wind)
             if self.gain:
-                out.append(power_factor(W(k), block, gain_key=S(j), n_rotors=self.n))
+                out.append(power_factor(self.key(k), block, gain_key=S(j), n_rotors=self.n))
             else:
-                out.append(power_factor(W(k), block))
+                out.append(power_factor(self.key(k), block))
         d = inputs.drag
         if d is not None and d.ok[k]:
             quad = self.quad
             if cfg.drag_model == "linear" and (np.any(quad > 0) or self.drag_params):
-                out.append(drag_force_factor(W(k), d.A[k], d.b[k], d.R_bn[k], d.velocity[k], quad, d.sigma[k],
+                out.append(drag_force_factor(self.key(k), d.A[k], d.b[k], d.R_bn[k], d.velocity[k], quad, d.sigma[k],
                                              bias_key=B(j) if self.bias else None,
                                              params_key=G(j) if self.drag_params else None, force_obs=d.force[k]))
             elif cfg.drag_model == "rbf":
-                out.append(linear_factor(W(k), -d.R_bn[k].T, d.rbf_airspeed[k] - d.R_bn[k].T @ d.velocity[k],
+                out.append(linear_factor(self.key(k), -d.R_bn[k].T, d.rbf_airspeed[k] - d.R_bn[k].T @ d.velocity[k],
                                          d.rbf_sigma))
             elif cfg.drag_model == "linear" and self.bias:
                 noise = gtsam.noiseModel.Diagonal.Sigmas(d.sigma[k])
-                jf = gtsam.JacobianFactor(W(k), d.A[k], B(j), np.eye(3), d.b[k], noise)
+                jf = gtsam.JacobianFactor(self.key(k), d.A[k], B(j), np.eye(3), d.b[k], noise)
                 zero = gtsam.Values()
-                zero.insert(W(k), np.zeros(3))
+                zero.insert(self.key(k), np.zeros(3))
                 zero.insert(B(j), np.zeros(3))
                 out.append(gtsam.LinearContainerFactor(jf, zero))
             elif cfg.drag_model == "linear":
-                out.append(linear_factor(W(k), d.A[k], d.b[k], d.sigma[k]))
+                out.append(linear_factor(self.key(k), d.A[k], d.b[k], d.sigma[k]))
             elif cfg.drag_model == "px4":
-                out.append(px4_drag_factor(W(k), d.R_bn[k], d.velocity[k], d.accel_xy[k], vehicle.drag.px4_bcoef,
+                out.append(px4_drag_factor(self.key(k), d.R_bn[k], d.velocity[k], d.accel_xy[k], vehicle.drag.px4_bcoef,
                                            vehicle.drag.px4_mcoef, vehicle.air_density, d.accel_sigma[k]))
         return out
 
     def process_factors(self, k: int) -> list:
         cfg, dt = self.cfg, self.inputs.dt
         if cfg.gauss_markov_tau is not None:
-            return [gauss_markov_factor(W(k - 1), W(k), dt, cfg.gauss_markov_tau, cfg.wind_sigma, cfg.wind_sigma)]
+            return [gauss_markov_factor(self.key(k - 1), self.key(k), dt, cfg.gauss_markov_tau, cfg.wind_sigma,
+                                        cfg.wind_sigma)]
         if cfg.process_huber_k is not None:
-            return robust_random_walk_factors(W(k - 1), W(k), dt, cfg.q_horizontal, cfg.q_vertical,
+            return robust_random_walk_factors(self.key(k - 1), self.key(k), dt, cfg.q_horizontal, cfg.q_vertical,
                                               cfg.process_huber_k)
-        return [random_walk_factor(W(k - 1), W(k), dt, cfg.q_horizontal, cfg.q_vertical)]
+        return [random_walk_factor(self.key(k - 1), self.key(k), dt, cfg.q_horizontal, cfg.q_vertical)]
 
     def prior(self):
         return wind_prior(W(0), np.zeros(3), np.full(3, self.cfg.wind_prior_sigma))
@@ -182,8 +196,8 @@ class _Builder:
 
         ``reference_wind`` is where the power samples' operating states are judged.
         """
-        factors = [self.prior()] if k == 0 else self.process_factors(k)
-        keys = [W(k)]
+        factors = [self.prior()] if self.k0 + k == 0 else self.process_factors(k)
+        keys = [self.key(k)]
         if self.epoch_start(k):
             cf, ck = self.calibration_variables(k)
             factors += cf
@@ -257,12 +271,39 @@ def _count_states(inputs: GraphInputs, wind: np.ndarray) -> dict:
             "factor_failures": failures}
 
 
-def _online(builder: _Builder, progress=None, want=("now", "lagged")):
-    inputs, cfg = builder.inputs, builder.cfg
+def new_fixed_lag_smoother(cfg: EstimatorConfig):
+    """The online estimators' ``IncrementalFixedLagSmoother`` (iSAM2 inside) with ``cfg``'s settings."""
     params = gtsam.ISAM2Params()
     params.setRelinearizeThreshold(cfg.relinearize_threshold)
     params.relinearizeSkip = cfg.relinearize_skip
-    smoother = gtsam.IncrementalFixedLagSmoother(cfg.lag, params)
+    return gtsam.IncrementalFixedLagSmoother(cfg.lag, params)
+
+
+def online_step(smoother, builder: _Builder, k: int, latest: dict):
+    """Add local state k of ``builder`` to ``smoother``; returns the estimate (gtsam.Values) and the new keys.
+
+    ``latest`` maps each chain (its symbol character) to its newest estimate: it starts the new
+    variables and judges the power samples' operating states, and is updated here.
+    """
+    factors, keys = builder.graph_for(k, latest.get(ord("w")))
+    graph = gtsam.NonlinearFactorGraph()
+    for f in factors:
+        graph.add(f)
+    values = gtsam.Values()
+    stamps = {}
+    for key in keys:
+        values.insert(key, builder.initial(key, latest.get(gtsam.Symbol(key).chr())))
+        stamps[key] = float(builder.inputs.t_start[k])
+    smoother.update(graph, values, stamps)
+    est = smoother.calculateEstimate()
+    for key in keys:
+        latest[gtsam.Symbol(key).chr()] = est.atVector(key)
+    return est, keys
+
+
+def _online(builder: _Builder, progress=None, want=("now", "lagged")):
+    inputs, cfg = builder.inputs, builder.cfg
+    smoother = new_fixed_lag_smoother(cfg)
     K = inputs.n_states
     lag_steps = int(round(cfg.lag * cfg.state_rate)) - 1
     now = np.zeros((K, 3))
@@ -274,20 +315,7 @@ def _online(builder: _Builder, progress=None, want=("now", "lagged")):
     calib_track: dict[int, np.ndarray] = {}  # last estimate of every calibration variable
     for k in range(K):
         tic = time.perf_counter()
-        factors, keys = builder.graph_for(k, latest.get(ord("w")))
-        graph = gtsam.NonlinearFactorGraph()
-        for f in factors:
-            graph.add(f)
-        values = gtsam.Values()
-        stamps = {}
-        for key in keys:
-            chain = gtsam.Symbol(key).chr()
-            values.insert(key, builder.initial(key, latest.get(chain)))
-            stamps[key] = float(inputs.t_start[k])
-        smoother.update(graph, values, stamps)
-        est = smoother.calculateEstimate()
-        for key in keys:
-            latest[gtsam.Symbol(key).chr()] = est.atVector(key)
+        est, _ = online_step(smoother, builder, k, latest)
         j_cal = int(builder.epoch[k])
         for key in [c(j) for c in (B, G, S) for j in (j_cal - 1, j_cal) if j >= 0]:
             if est.exists(key):
