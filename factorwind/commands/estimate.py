@@ -12,7 +12,10 @@ HELP = "estimate the wind (with covariance) from a flight log"
 DESCRIPTION = (
     "Fuse rotor power (momentum theory) and drag (external force) in a GTSAM factor graph. "
     "Writes /wind/estimate (online) and/or /wind/smoothed (fixed-lag, smooth) to OUT.mcap in "
-    "flight-log format v1 (NED, m/s; covariance (m/s)^2)."
+    "flight-log format v1 (NED, m/s; covariance (m/s)^2). Every estimate is stamped with the time its "
+    "wind state stands for (the middle of its 0.2 s interval); online, it exists a constant latency later "
+    "(half an interval plus the ESC filter's delay, printed in the summary). For samples arriving live, "
+    "use factorwind.estimation.OnlineEstimator from Python."
 )
 
 
