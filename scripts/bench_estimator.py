@@ -31,6 +31,7 @@ CASES = [  # (label, method, sources)
     ("graph smooth, drag only", "smooth", ("drag",)),
     ("graph online, power only", "online", ("power",)),
     ("graph smooth, power only", "smooth", ("power",)),
+    ("graph streaming (OnlineEstimator, 0.1 s chunks)", "stream", ("power", "drag")),
 ]
 
 
@@ -54,6 +55,9 @@ def _run_case(path, cal_path, method, sources, queue):
     cfg = EstimatorConfig(sources=sources, noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise")),
                           **(cal.config_changes() if cal else {}))
     base = _peak_rss_mb()
+    if method == "stream":
+        queue.put(_run_stream(flight, cfg, cal, base))
+        return
     tic = time.perf_counter()
     s = estimate(flight, method=method, config=cfg, calibration=cal)
     wall = time.perf_counter() - tic
@@ -63,6 +67,42 @@ def _run_case(path, cal_path, method, sources, queue):
                    median_ms=float(np.median(up) * 1e3) if up is not None else None,
                    p99_ms=float(np.percentile(up, 99) * 1e3) if up is not None else None,
                    rss_mb=_peak_rss_mb(), base_mb=base))
+
+
+def _run_stream(flight, cfg, cal, base):
+    """Feed the flight to OnlineEstimator in 0.1 s chunks, as a live bus would; time every update() call."""
+    from factorwind.estimation import OnlineEstimator
+    from factorwind.evaluation import metrics
+
+    est = OnlineEstimator(flight.vehicle, cfg, calibration=cal)
+    imu, esc, pose = flight.imu, flight.esc, flight.pose
+    out, times = [], []
+    edges = np.arange(pose.t[0], pose.t[-1] + 0.1, 0.1)
+    cuts = {name: np.searchsorted(s.t, edges) for name, s in (("imu", imu), ("esc", esc), ("pose", pose))}
+    tic = time.perf_counter()
+    for i in range(len(edges) - 1):
+        a, b = cuts["imu"][i], cuts["imu"][i + 1]
+        if b > a:
+            est.add_imu(imu.t[a:b], imu.accel[a:b], imu.gyro[a:b])
+        a, b = cuts["esc"][i], cuts["esc"][i + 1]
+        if b > a:
+            est.add_esc(esc.t[a:b], esc.rotor_speed[a:b], esc.current[a:b])
+        a, b = cuts["pose"][i], cuts["pose"][i + 1]
+        if b > a:
+            av = None if pose.angular_velocity is None else pose.angular_velocity[a:b]
+            est.add_pose(pose.t[a:b], pose.position[a:b], pose.velocity[a:b], pose.orientation[a:b], av)
+        t_up = time.perf_counter()
+        new = est.update()
+        if new:
+            times.append((time.perf_counter() - t_up) / len(new))
+        out += new
+    wall = time.perf_counter() - tic
+    t = np.array([e.t for e in out])
+    m = metrics(t, np.array([e.wind for e in out]), np.array([e.covariance for e in out]),
+                flight.wind_truth.t, flight.wind_truth.wind, skip=5.0)
+    span = float(pose.t[-1] - pose.t[0])
+    return dict(m, rtf=span / wall, wall=wall, flight_seconds=span, median_ms=float(np.median(times) * 1e3),
+                p99_ms=float(np.percentile(times, 99) * 1e3), rss_mb=_peak_rss_mb(), base_mb=base)
 
 
 def run_case(path, cal_path, method, sources):
