@@ -158,7 +158,7 @@ def _build_power(inputs, flight, vehicle, cfg, causal, cal):
     # Online, every input of the power model passes the causal low-pass below, which delays it by its
     # DC group delay √2 / (2π f_c) (0.11 s at 2 Hz): a filtered sample at t tells of the wind at
     # t − delay, so it is binned there (zero-phase offline: no delay).  Without this the online
-    # vertical wind lagged by the delay (on the tuning flights 0.13 m/s RMS against 0.08 with it).
+    # vertical wind lagged by the delay (tuning flight, validation seed 1: 0.096 against 0.086 m/s RMS).
     delay = power_filter_delay(cfg.esc_cutoff, fs) if causal else 0.0
     inputs.power_delay = delay
     t_ref = t - delay
