@@ -65,8 +65,14 @@ def main() -> None:
     from factorwind.sim import Mismatch, simulate
 
     tmp = Path(tempfile.mkdtemp(prefix="fw-seeds-"))
-    train = simulate("paper-training", seed=7, duration=600.0, mismatch=Mismatch(fm_drift=args.fm_drift)).flight()
-    cal, _ = calibrate([train])
+    sim = simulate("paper-training", seed=7, duration=600.0, mismatch=Mismatch(fm_drift=args.fm_drift))
+    cal, _ = calibrate([sim.flight()])
+    # what every validation flight inherits: the calibration flight's own drift sample and the fit's error
+    nominal, flown = sim.vehicle.figure_of_merit, sim.figure_of_merit.mean(axis=0)
+    off = 100 * np.mean(cal.figure_of_merit / nominal - 1)
+    cal_note = (f"calibration's figure of merit, mean over rotors: {off:+.2f} % "
+                f"from nominal (the training flight's own mean {100 * np.mean(flown / nominal - 1):+.2f} %, the fit "
+                f"{100 * np.mean(cal.figure_of_merit / flown - 1):+.2f} % from that)")
     cal_path = tmp / "cal.toml"
     cal.write(cal_path)
     seeds = _seeds(args.seeds)
@@ -75,7 +81,8 @@ def main() -> None:
         rows = sorted(pool.map(_run, jobs), key=lambda r: r["seed"])
 
     print(f"paper-validation, 160 s, figure-of-merit drift {args.fm_drift:g}; calibration: paper-training seed 7, "
-          "600 s\n")
+          "600 s")
+    print(cal_note + "\n")
     print("| seed | online horiz. | online vert. | online 2σ N/E/D | smooth horiz. | smooth vert. | "
           "smooth 2σ N/E/D |\n|---|---|---|---|---|---|---|")
     for r in rows:
