@@ -39,6 +39,9 @@ def add_arguments(p):
                    help="states estimated with the wind, comma-separated: force_bias, drag (linear-drag scale "
                         "and quadratic coefficients per body axis), power_gain (figure of merit per rotor), or "
                         "none (default force_bias); see docs/estimator.md, 'Self-calibration'")
+    p.add_argument("--wind-walk", default=None, metavar="QH[,QV]",
+                   help="random-walk density of the wind, m/s per sqrt(s), horizontal[,vertical] (default 0.2,0.4): "
+                        "raise it for strong turbulence or fast flight, where the wind changes faster")
     p.add_argument("--no-huber", action="store_true",
                    help="plain least squares: Gaussian power, drag and wind-process factors (no Huber loss; "
                         "the process keeps its density, so steps are followed more slowly)")
@@ -58,6 +61,17 @@ def config_from_args(args, flight, calibration=None):
         changes["lag"] = args.lag
     if args.drag_model is not None:
         changes["drag_model"] = args.drag_model
+    if args.wind_walk is not None:
+        parts = args.wind_walk.split(",")
+        try:
+            values = [float(x) for x in parts]
+        except ValueError:
+            values = []
+        if len(values) not in (1, 2) or len(parts) != len(values):
+            raise FactorwindError(f"--wind-walk: expected QH or QH,QV in m/s per sqrt(s), got {args.wind_walk!r}")
+        changes["q_horizontal"] = values[0]
+        if len(values) == 2:
+            changes["q_vertical"] = values[1]
     if args.no_huber:
         changes["huber_k"] = None
         changes["process_huber_k"] = None

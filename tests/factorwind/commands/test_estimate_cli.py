@@ -60,7 +60,21 @@ def test_estimate_errors_are_one_line(flights, tmp_path, capsys):
                 "-o", str(tmp_path / "o.mcap")]
         assert main(args) == 2
         assert word in _one_error_line(capsys)
+    for walk, word in (("fast", "--wind-walk"), ("0.3,0.2,0.1", "--wind-walk"), ("-0.3", "q_horizontal")):
+        assert main(["estimate", str(flights / "val.mcap"), "--wind-walk", walk, "-o", str(tmp_path / "o.mcap")]) == 2
+        assert word in _one_error_line(capsys)
     assert not (tmp_path / "o.mcap").exists()
+
+
+def test_wind_walk_reaches_the_estimator(flights, tmp_path):
+    import json
+
+    from factorwind.flightlog import read_flight
+
+    out = tmp_path / "w.mcap"
+    assert main(["estimate", str(flights / "val.mcap"), "--wind-walk", "0.5,0.3", "-o", str(out), "--quiet"]) == 0
+    config = json.loads(read_flight(out, required=()).metadata["config"])
+    assert (config["q_horizontal"], config["q_vertical"]) == (0.5, 0.3)
 
 
 def test_power_without_esc_is_refused(flights, tmp_path, capsys):
