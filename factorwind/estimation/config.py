@@ -84,7 +84,7 @@ class EstimatorConfig:
       certain than they were).  Horizontal and vertical steps are separate
       factors, each with its own loss.  Random walk only.  The price: a wind
       that drifts smoothly faster than q allows is followed late (a 0.2 m/s²
-      sinusoid: 0.17 m/s RMS online against 0.07 at q 0.6); set q to the
+      sinusoid: 0.17 m/s RMS online against 0.07 with the former Gaussian q 0.6); set q to the
       wind's variability where that is known (strong turbulence, fast flight;
       ``factorwind estimate --wind-walk``).
     * ``gauss_markov_tau``: if set (s), a first-order Gauss–Markov process with
