@@ -28,9 +28,14 @@ TARGET_H, TARGET_V, COVER = 0.25, 0.15, (0.90, 0.98)
 
 def _seeds(text: str) -> list[int]:
     out = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        out += list(range(int(a), int(b or a) + 1))
+    try:
+        for part in text.split(","):
+            a, _, b = part.partition("-")
+            out += list(range(int(a), int(b or a) + 1))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seeds like 2-22 or 2,3,4, got {text!r}") from None
+    if not out:
+        raise argparse.ArgumentTypeError(f"expected at least one seed, got {text!r}")
     return out
 
 
@@ -56,10 +61,12 @@ def _run(job):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="2-22", help="validation seeds, e.g. 2-22 or 2,3,4 (default 2-22)")
+    ap.add_argument("--seeds", type=_seeds, default="2-22", help="validation seeds, e.g. 2-22 or 2,3,4 (default 2-22)")
     ap.add_argument("--fm-drift", type=float, default=0.03, help="simulator's figure-of-merit drift σ (default 0.03)")
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     args = ap.parse_args()
+    if not args.fm_drift >= 0:
+        ap.error(f"--fm-drift: expected a number >= 0, got {args.fm_drift}")
 
     from factorwind.calibration import calibrate
     from factorwind.sim import Mismatch, simulate
@@ -75,7 +82,7 @@ def main() -> None:
                 f"{100 * np.mean(cal.figure_of_merit / flown - 1):+.2f} % from that)")
     cal_path = tmp / "cal.toml"
     cal.write(cal_path)
-    seeds = _seeds(args.seeds)
+    seeds = args.seeds
     jobs = [(s, str(cal_path), args.fm_drift) for s in seeds]
     with mp.get_context("spawn").Pool(max(1, args.workers)) as pool:
         rows = sorted(pool.map(_run, jobs), key=lambda r: r["seed"])

@@ -129,6 +129,13 @@ class OnlineEstimator:
             bad = ~np.all(np.isfinite(a), axis=1)
             if bad.any():
                 raise EstimationError(f"{where}: {name}: sample {int(np.argmax(bad))} is not finite")
+        if "orientation" in arrays:
+            norm = np.linalg.norm(arrays["orientation"], axis=1)
+            bad = np.abs(norm - 1.0) > 1e-3
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise EstimationError(f"{where}: orientation: sample {i} has norm {norm[i]:.4g}; expected a unit "
+                                      "quaternion [w, x, y, z]")
         last = old["t"][-1] if old is not None else -np.inf
         steps = np.diff(np.r_[last, t])
         if np.any(steps <= 0):
@@ -142,12 +149,18 @@ class OnlineEstimator:
 
     # -- estimation --------------------------------------------------------------------------------
 
+    def _esc_period(self) -> float:
+        esc = self._buf.get("esc")
+        return float(np.median(np.diff(esc["t"]))) if esc is not None and len(esc["t"]) > 2 else 0.0
+
+    def _power_delay(self, period: float) -> float:
+        fs = 1.0 / period if period > 0 else np.inf
+        return power_filter_delay(self.cfg.esc_cutoff, fs) if self._power else 0.0
+
     @property
     def latency(self) -> float:
         """s from an estimate's stamp to the data it needs: half an interval plus the ESC filter's delay."""
-        esc = self._buf.get("esc")
-        fs = 1.0 / np.median(np.diff(esc["t"])) if esc is not None and len(esc["t"]) > 2 else np.inf
-        return 0.5 * self.dt + (power_filter_delay(self.cfg.esc_cutoff, fs) if self._power else 0.0)
+        return 0.5 * self.dt + self._power_delay(self._esc_period())
 
     def _needed(self) -> tuple[str, ...]:
         return ("pose", "esc") + (("imu",) if self._drag else ())
@@ -160,12 +173,12 @@ class OnlineEstimator:
         if self._t0 is None:
             self._t0 = max(self._buf["pose"]["t"][0], self._buf["esc"]["t"][0])
         out = []
+        period = self._esc_period()
+        delay = self._power_delay(period)
         while True:
             start = self._t0 + self._k * self.dt
             end = start + self.dt
-            ready = end + self.latency - 0.5 * self.dt
-            esc_t = self._buf["esc"]["t"]
-            if (self._buf["pose"]["t"][-1] <= ready or esc_t[-1] <= ready + np.median(np.diff(esc_t))
+            if (self._buf["pose"]["t"][-1] <= end + delay or self._buf["esc"]["t"][-1] <= end + delay + period
                     or (self._drag and self._buf["imu"]["t"][-1] < end)):
                 break
             out.append(self._step(start))

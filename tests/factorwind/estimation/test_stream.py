@@ -67,6 +67,8 @@ def test_streaming_rejects_bad_samples_with_one_line():
         est.add_imu(t, np.zeros((5, 2)), np.zeros((5, 3)))
     with pytest.raises(EstimationError, match=r"add_esc: current: sample 2 is not finite"):
         est.add_esc(t, np.ones((5, 6)), np.where(np.arange(5)[:, None] == 2, np.nan, 1.0) * np.ones((5, 6)))
+    with pytest.raises(EstimationError, match=r"add_pose: orientation: sample 0 has norm 0; expected a unit"):
+        est.add_pose(t, np.zeros((5, 3)), np.zeros((5, 3)), np.zeros((5, 4)))
     est.add_pose(t, np.zeros((5, 3)), np.zeros((5, 3)), np.tile([1.0, 0, 0, 0], (5, 1)))
     with pytest.raises(EstimationError, match=r"add_pose: t: sample 0 .* is not after the previous one"):
         est.add_pose(t[-1:], np.zeros((1, 3)), np.zeros((1, 3)), [[1.0, 0, 0, 0]])
