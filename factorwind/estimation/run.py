@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -30,6 +31,34 @@ from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.measurements import GraphInputs, build_inputs
 
 METHODS = ("online", "fixed-lag", "smooth")
+
+# the chains' symbols, for messages that name what GTSAM calls g0 or s12
+CHAIN_NAMES = {"w": "wind", "b": "force bias", "g": "drag scale / quadratic drag", "s": "power gains"}
+
+
+def graph_error(exc: RuntimeError) -> EstimationError:
+    """One-line :class:`EstimationError` for a RuntimeError GTSAM raised while solving.
+
+    GTSAM's IndeterminateLinearSystemException names the key where elimination broke down
+    (``Symbol: g0``), which is near the cause, not necessarily at it: a power-gain walk 1e-9
+    against a prior σ of 0.2 broke down at a drag-scale variable.  The message says so and
+    names the settings that cause it.
+    """
+    text = str(exc)
+    m = re.search(r"Symbol: ([a-zA-Z])(\d+)", text)
+    if "Indeterminate" in text:
+        where = ""
+        if m:
+            chain = m.group(1).lower()
+            where = f" near the {CHAIN_NAMES.get(chain, 'variable ' + chain)} (state {int(m.group(2))})"
+        return EstimationError(
+            f"the graph is indeterminate{where}: a state the data and priors do not determine, or a random walk "
+            "so small against its prior (σ ratio beyond ~1e5) that the system cannot be factored; check the "
+            "walks and priors (q_*, accel_bias_*, drag_scale_*, drag_quadratic_*, power_gain_*) and self_calibration")
+    first = next((line.strip() for line in text.splitlines() if line.strip()), type(exc).__name__)
+    return EstimationError(f"the factor graph could not be solved: {first}")
+
+
 TOPIC = {"online": "/wind/estimate", "fixed-lag": "/wind/smoothed", "smooth": "/wind/smoothed"}
 
 
@@ -566,6 +595,8 @@ def estimate(flight, *, method: str = "online", config: EstimatorConfig | None =
             _consider_vertical(series, inputs, cfg, vehicle)
         else:
             _consider_thrust(series, inputs, cfg, vehicle)
+    except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError; the considers are numpy only
+        raise graph_error(exc) from None
     finally:
         if bar is not None:
             bar.close()

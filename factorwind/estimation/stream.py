@@ -37,6 +37,7 @@ from factorwind.estimation.run import (
     _consider_force_bias,
     _consider_thrust,
     _consider_vertical,
+    graph_error,
     new_fixed_lag_smoother,
     online_step,
 )
@@ -86,6 +87,7 @@ class OnlineEstimator:
         self._latest: dict[int, np.ndarray] = {}
         self._t0: float | None = None
         self._k = 0
+        self._undelivered: list[Estimate] = []
         self.latest: Estimate | None = None
 
     # -- input -------------------------------------------------------------------------------------
@@ -166,13 +168,17 @@ class OnlineEstimator:
         return ("pose", "esc") + (("imu",) if self._drag else ())
 
     def update(self) -> list[Estimate]:
-        """Estimate every interval whose data are complete; returns their estimates in time order."""
+        """Estimate every interval whose data are complete; returns their estimates in time order.
+
+        If the graph cannot be solved (:class:`EstimationError` naming the chain), the estimates
+        completed before the failure are returned by the next call.
+        """
         need = self._needed()
+        out, self._undelivered = self._undelivered, []
         if any(s not in self._buf or len(self._buf[s]["t"]) < 2 for s in need):
-            return []
+            return out
         if self._t0 is None:
             self._t0 = max(self._buf["pose"]["t"][0], self._buf["esc"]["t"][0])
-        out = []
         period = self._esc_period()
         delay = self._power_delay(period)
         while True:
@@ -181,7 +187,11 @@ class OnlineEstimator:
             if (self._buf["pose"]["t"][-1] <= end + delay or self._buf["esc"]["t"][-1] <= end + delay + period
                     or (self._drag and self._buf["imu"]["t"][-1] < end)):
                 break
-            out.append(self._step(start))
+            try:
+                out.append(self._step(start))
+            except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError
+                self._undelivered = out
+                raise graph_error(exc) from None
             self._k += 1
             self._trim(start + self.dt - self.history)
         return out

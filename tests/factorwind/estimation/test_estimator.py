@@ -197,3 +197,13 @@ def test_drag_alone_reports_the_vertical_as_barely_determined(flight):
     assert np.median(drag.sigma[:, 2]) > 1.0 > 5 * np.median(both.sigma[:, 2])
     err, sig = _errors(drag)
     assert np.mean(np.abs(err[:, 2]) < 2 * sig[:, 2]) > 0.95
+
+
+@pytest.mark.parametrize("method", ["online", "smooth"])
+def test_an_unsolvable_graph_is_one_clear_error(flight, method):
+    # a power-gain walk 1e-9 against a prior σ of 0.2: GTSAM's IndeterminateLinearSystemException, named
+    cfg = EstimatorConfig(noise=NOISE, self_calibration=("force_bias", "drag", "power_gain"), power_gain_sigma=0.2,
+                          hold_power_gains=False, power_gain_walk=1e-9, power_gain_common_walk=1e-10)
+    with pytest.raises(EstimationError, match="indeterminate near the .* walk so small") as info:
+        estimate(flight, method=method, config=cfg)
+    assert "\n" not in str(info.value)

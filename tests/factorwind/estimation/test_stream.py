@@ -77,3 +77,36 @@ def test_streaming_rejects_bad_samples_with_one_line():
     assert est.update() == []  # no ESC or IMU data yet: nothing to estimate, no error
     with pytest.raises(EstimationError, match="history"):
         OnlineEstimator(HEXA, CFG, history=0.2)
+
+
+def test_an_unsolvable_graph_is_one_clear_error(flight):
+    # a power-gain walk 1e-9 against a prior σ of 0.2: GTSAM cannot factor the system
+    cfg = CFG.with_(self_calibration=("force_bias", "drag", "power_gain"), power_gain_sigma=0.2,
+                    hold_power_gains=False, power_gain_walk=1e-9, power_gain_common_walk=1e-10)
+    est = OnlineEstimator(HEXA, cfg)
+    with pytest.raises(EstimationError, match="indeterminate") as info:
+        _feed(est, flight)
+    assert "\n" not in str(info.value)
+
+
+def test_estimates_finished_before_a_failure_come_with_the_next_update(flight, monkeypatch):
+    est = OnlineEstimator(HEXA, CFG)
+    step, calls = est._step, []
+
+    def failing_third(start):
+        calls.append(start)
+        if len(calls) == 3:
+            raise RuntimeError("Indeterminate linear system detected while working near variable 1 (Symbol: s0).")
+        return step(start)
+
+    monkeypatch.setattr(est, "_step", failing_third)
+    for s, add in ((flight.imu, lambda m: est.add_imu(flight.imu.t[m], flight.imu.accel[m], flight.imu.gyro[m])),
+                   (flight.esc, lambda m: est.add_esc(flight.esc.t[m], flight.esc.rotor_speed[m],
+                                                      flight.esc.current[m])),
+                   (flight.pose, lambda m: est.add_pose(flight.pose.t[m], flight.pose.position[m],
+                                                        flight.pose.velocity[m], flight.pose.orientation[m]))):
+        add(s.t < 4.0)
+    with pytest.raises(EstimationError, match="near the power gains"):
+        est.update()
+    kept = est.update()  # the two finished before the failure, then the failed interval is tried again
+    assert len(kept) >= 2 and kept[0].t < kept[1].t
