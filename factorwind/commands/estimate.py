@@ -112,6 +112,10 @@ def summary_lines(series) -> list[str]:
         values = ", ".join(("pinned" if p == 0 else f"{v:.3g}±{e:.2g}" + ("" if d else "?")) for v, e, d, p in
                            zip(c["value"], c["sigma"], c["determined"], c["prior_sigma"], strict=True))
         lines.append(f"    {name}: {values}  ({c['unit']})")
+    if "gain_pass" in s:
+        cutoff = s["gain_pass"]["esc_cutoff"]
+        lines.append(f"    (power gains from a whole-flight pass at an ESC low-pass of {cutoff:g} Hz, "
+                     "held there in the final smoothing)")
     for note in s.get("notes", []):
         lines.append(f"  note: {note}")
     if s.get("factor_failures"):

@@ -112,6 +112,16 @@ class EstimatorConfig:
       on a 60 s flight with 2 rad/s speed noise).  The power model's kinematic
       inputs (the rotors' velocity and attitude) pass the same filter, so that
       model and measurement are smoothed alike in manoeuvres.
+    * ``gain_pass_cutoff``: offline (``smooth``) with ``power_gain`` in
+      ``self_calibration`` and ``hold_power_gains``, the gains are estimated by
+      a whole-flight pass whose ESC low-pass is this (Hz), then held there in
+      the final smoothing at ``esc_cutoff`` (the wind and the other states
+      solved again).  Rotor-speed noise biases free gains by the bandwidth it
+      passes, while the vertical wind wants the bandwidth: on simulated legs
+      (true vehicle, free gains) the common gain came out −0.8 / −1.2 / −1.7 %
+      off at 1 / 2 / 4 Hz, −0.6 % at every cutoff without speed noise, and the
+      data at the true wind fit gain 1.000 at every cutoff (docs/calibration.md).
+      None: the gains are held at the online pass's estimates instead.
     * ``relinearize_threshold`` / ``relinearize_skip``: iSAM2 settings.
     * ``self_calibration``: calibration states estimated jointly with the wind,
       any of ``force_bias`` (a body-frame force bias, N: the accelerometer bias
@@ -194,6 +204,7 @@ class EstimatorConfig:
     huber_k: float | None = 3.0
     rotor_accel_cutoff: float = 8.0
     esc_cutoff: float = 2.0
+    gain_pass_cutoff: float | None = 1.0
     relinearize_threshold: float = 0.05
     relinearize_skip: int = 10
     min_rotor_speed: float = 50.0
@@ -231,6 +242,9 @@ class EstimatorConfig:
                      "drag_scale_walk", "drag_quadratic_sigma", "drag_quadratic_walk"):
             if not getattr(self, name) > 0:
                 raise EstimationError(f"{name}: expected a positive number, got {getattr(self, name)!r}")
+        if self.gain_pass_cutoff is not None and not self.gain_pass_cutoff > 0:
+            raise EstimationError(f"gain_pass_cutoff: expected a positive number (Hz) or None, "
+                                  f"got {self.gain_pass_cutoff!r}")
         if self.process_huber_k is not None and not self.process_huber_k > 0:
             raise EstimationError(f"process_huber_k: expected a positive number or None, got {self.process_huber_k!r}")
         for name in ("power_gain_floor", "force_bias_min_heading_range"):

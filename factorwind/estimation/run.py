@@ -444,7 +444,8 @@ def _smooth(builder: _Builder, progress=None, max_iterations=30, tol=1e-4, max_r
     marginals = gtsam.Marginals(graph.linearize(values), values)
     cov = np.array([marginals.marginalCovariance(W(k)) for k in range(K)])
     calib = builder.calibration_summary(values.atVector, marginals.marginalCovariance, int(builder.epoch[-1]))
-    return wind, cov, iterations, calib
+    track = {key: values.atVector(key) for key in values.keys() if gtsam.Symbol(key).chr() != ord("w")}
+    return wind, cov, iterations, calib, track
 
 
 def _add_force_consider(series: WindSeries, inputs: GraphInputs, vehicle, cov_force: np.ndarray) -> None:
@@ -573,10 +574,22 @@ def estimate(flight, *, method: str = "online", config: EstimatorConfig | None =
             online = _online(_Builder(build_inputs(flight, vehicle, cfg, causal=True, calibration=calibration),
                                       cfg, vehicle), want=())
             start = online[0] if np.all(np.isfinite(online[0])) else None
-            wind, cov, iterations, calib = _smooth(builder, bar, held=online[-1], start=start,
-                                                   pin_gains=builder.gain and cfg.hold_power_gains)
+            held, gain_pass = online[-1], None
+            pin = builder.gain and cfg.hold_power_gains
+            if pin and cfg.gain_pass_cutoff is not None and cfg.gain_pass_cutoff != cfg.esc_cutoff:
+                # the gains from a whole-flight pass at a narrower ESC low-pass (free gains are biased by the
+                # rotor-speed noise the filter passes); held there below, where the wind has the full bandwidth
+                cfg1 = cfg.with_(esc_cutoff=cfg.gain_pass_cutoff, hold_power_gains=False)
+                inputs1 = build_inputs(flight, vehicle, cfg1, causal=False, calibration=calibration)
+                _, _, n1, calib1, track = _smooth(_Builder(inputs1, cfg1, vehicle), bar, held=held, start=start)
+                held = {**held, **track}
+                gain_pass = {"esc_cutoff": cfg1.esc_cutoff, "iterations": n1, "power_gain": calib1["power_gain"]}
+            wind, cov, iterations, calib, _ = _smooth(builder, bar, held=held, start=start, pin_gains=pin)
             series = WindSeries(method, inputs.t_mid, wind, cov)
             series.summary["iterations"] = iterations
+            if gain_pass is not None:
+                calib["power_gain"] = gain_pass.pop("power_gain")  # the values held, with the σ of their pass
+                series.summary["gain_pass"] = gain_pass
         else:
             want = ("now",) if method == "online" else ("lagged",)
             now, now_cov, lagged, lagged_cov, timings, calib, _ = _online(builder, bar, want)
