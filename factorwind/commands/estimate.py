@@ -45,6 +45,10 @@ def add_arguments(p):
     p.add_argument("--no-huber", action="store_true",
                    help="plain least squares: Gaussian power, drag and wind-process factors (no Huber loss; "
                         "the process keeps its density, so steps are followed more slowly)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
+                   help="any other estimator setting (factorwind.estimation.EstimatorConfig, docs/estimator.md), "
+                        "repeatable: numbers, true/false, none, or comma-separated numbers for a tuple; e.g. "
+                        "--set power_gain_sigma=0.2 for a figure of merit nobody measured")
     p.add_argument("--csv", help="also write the estimates as CSV")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
@@ -79,7 +83,54 @@ def config_from_args(args, flight, calibration=None):
         value = args.self_calibration.strip()
         changes["self_calibration"] = () if value == "none" else tuple(
             s.strip() for s in value.split(",") if s.strip())
+    for item in args.settings:
+        name, value = parse_setting(item)
+        changes[name] = value
     return EstimatorConfig(**changes)
+
+
+# settings with their own option (or none that a number can give)
+_OWN_OPTION = {"sources": "--sources", "self_calibration": "--self-calibration", "drag_model": "--drag-model",
+               "noise": "(the flight's sensor_noise metadata)"}
+
+
+def parse_setting(item: str):
+    """``NAME=VALUE`` → (name, value) typed like EstimatorConfig's default for NAME; one-line errors."""
+    from dataclasses import MISSING, fields
+
+    from factorwind.estimation import EstimatorConfig
+
+    name, sep, text = item.partition("=")
+    name, text = name.strip(), text.strip()
+    known = {f.name: f for f in fields(EstimatorConfig)}
+    if not sep or name not in known:
+        raise FactorwindError(f"--set {item!r}: expected NAME=VALUE with NAME one of the EstimatorConfig settings "
+                              f"(e.g. power_gain_sigma, esc_cutoff; docs/estimator.md)")
+    if name in _OWN_OPTION:
+        raise FactorwindError(f"--set {name}: use {_OWN_OPTION[name]}")
+    f = known[name]
+    default = f.default if f.default is not MISSING else f.default_factory()
+    optional = "None" in str(f.type)
+    try:
+        if optional and text.lower() == "none":
+            return name, None
+        if isinstance(default, bool):
+            if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError
+            return name, text.lower() in ("true", "1", "yes")
+        if isinstance(default, tuple):
+            value = tuple(float(x) for x in text.split(","))
+            if len(value) != len(default):
+                raise ValueError
+            return name, value
+        if isinstance(default, int):
+            return name, int(text)
+        return name, float(text)
+    except ValueError:
+        kind = ("true or false" if isinstance(default, bool) else
+                f"{len(default)} comma-separated numbers" if isinstance(default, tuple) else
+                "an integer" if isinstance(default, int) else "a number")
+        raise FactorwindError(f"--set {name}: expected {kind}{' or none' if optional else ''}, got {text!r}") from None
 
 
 def load(args, required):

@@ -77,6 +77,24 @@ def test_wind_walk_reaches_the_estimator(flights, tmp_path):
     assert (config["q_horizontal"], config["q_vertical"]) == (0.5, 0.3)
 
 
+def test_set_reaches_the_estimator_typed_and_bad_settings_are_one_line(flights, tmp_path, capsys):
+    out = tmp_path / "w.mcap"
+    settings = ["power_gain_sigma=0.2", "power_horizontal=true", "drag_sigma=0.05,0.05,1", "gain_pass_cutoff=none",
+                "relinearize_skip=5"]
+    args = [a for item in settings for a in ("--set", item)]
+    assert main(["estimate", str(flights / "val.mcap"), *args, "-o", str(out), "--quiet"]) == 0
+    config = json.loads(read_flight(out, required=()).metadata["config"])
+    assert config["power_gain_sigma"] == 0.2 and config["power_horizontal"] is True
+    assert config["drag_sigma"] == [0.05, 0.05, 1.0] and config["gain_pass_cutoff"] is None
+    assert config["relinearize_skip"] == 5
+    for bad, word in (("power_gain_sigma", "NAME=VALUE"), ("warp=9", "NAME=VALUE"), ("esc_cutoff=fast", "a number"),
+                      ("power_horizontal=maybe", "true or false"), ("drag_sigma=0.1,0.1", "3 comma-separated"),
+                      ("esc_cutoff=none", "a number"), ("sources=drag", "--sources"), ("lag=-1", "lag")):
+        assert main(["estimate", str(flights / "val.mcap"), "--set", bad, "-o", str(tmp_path / "o.mcap")]) == 2
+        assert word in _one_error_line(capsys), bad
+    assert not (tmp_path / "o.mcap").exists()
+
+
 def test_power_without_esc_is_refused(flights, tmp_path, capsys):
     f = read_flight(flights / "val.mcap")
     no_esc = tmp_path / "no_esc.mcap"
