@@ -53,7 +53,7 @@ def graph_error(exc: RuntimeError) -> EstimationError:
             where = f" near the {CHAIN_NAMES.get(chain, 'variable ' + chain)} (state {int(m.group(2))})"
         return EstimationError(
             f"the graph is indeterminate{where}: a state the data and priors do not determine, or a random walk "
-            "so small against its prior (σ ratio beyond ~1e5) that the system cannot be factored; check the "
+            "so small against its prior (a σ ratio of ~1e4 or more) that the system cannot be factored; check the "
             "walks and priors (q_*, accel_bias_*, drag_scale_*, drag_quadratic_*, power_gain_*) and self_calibration")
     first = next((line.strip() for line in text.splitlines() if line.strip()), type(exc).__name__)
     return EstimationError(f"the factor graph could not be solved: {first}")
