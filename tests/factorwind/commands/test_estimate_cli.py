@@ -162,3 +162,14 @@ def test_self_calibration_is_printed_with_what_the_data_determine(flights, tmp_p
     assert "not determined by the data" in err
     scale = json.loads(read_flight(out, required=()).metadata["summary"])["smooth"]["calibration"]["drag_scale"]
     assert len(scale["value"]) == 3 and len(scale["determined"]) == 3
+
+
+def test_figure_of_merit_self_calibration_from_the_cli_says_where_the_gains_come_from(flights, tmp_path, capsys):
+    out = tmp_path / "w.mcap"
+    assert main(["estimate", str(flights / "val.mcap"), "--method", "smooth", "--self-calibration",
+                 "force_bias,power_gain", "--set", "power_gain_sigma=0.2", "-o", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "power_gain:" in err and "whole-flight pass at an ESC low-pass of 1 Hz" in err
+    summary = json.loads(read_flight(out, required=()).metadata["summary"])["smooth"]
+    assert summary["gain_pass"]["esc_cutoff"] == 1.0
+    assert len(summary["calibration"]["power_gain"]["value"]) == 6
