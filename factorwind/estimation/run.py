@@ -576,7 +576,7 @@ def estimate(flight, *, method: str = "online", config: EstimatorConfig | None =
             start = online[0] if np.all(np.isfinite(online[0])) else None
             held, gain_pass = online[-1], None
             pin = builder.gain and cfg.hold_power_gains
-            if pin and cfg.gain_pass_cutoff is not None and cfg.gain_pass_cutoff != cfg.esc_cutoff:
+            if pin and cfg.gain_pass_cutoff is not None:
                 # the gains from a whole-flight pass at a narrower ESC low-pass (free gains are biased by the
                 # rotor-speed noise the filter passes); held there below, where the wind has the full bandwidth
                 cfg1 = cfg.with_(esc_cutoff=cfg.gain_pass_cutoff, hold_power_gains=False)
