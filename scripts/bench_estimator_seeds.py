@@ -26,7 +26,8 @@ import numpy as np
 TARGET_H, TARGET_V, COVER = 0.25, 0.15, (0.90, 0.98)
 
 
-def _seeds(text: str) -> list[int]:
+def seed_list(text: str) -> list[int]:
+    """argparse type for --seeds: '2-22', '2,3,4' or a mix; shared with bench_self_calibration.py."""
     out = []
     try:
         for part in text.split(","):
@@ -61,7 +62,8 @@ def _run(job):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=_seeds, default="2-22", help="validation seeds, e.g. 2-22 or 2,3,4 (default 2-22)")
+    ap.add_argument("--seeds", type=seed_list, default="2-22",
+                    help="validation seeds, e.g. 2-22 or 2,3,4 (default 2-22)")
     ap.add_argument("--fm-drift", type=float, default=0.03, help="simulator's figure-of-merit drift σ (default 0.03)")
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     args = ap.parse_args()

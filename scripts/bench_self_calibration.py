@@ -42,6 +42,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from bench_estimator_seeds import seed_list  # scripts/ is on the path when run as a script
 
 from factorwind.calibration import calibrate
 from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
@@ -73,16 +74,6 @@ def hexa(drag_scale: float, fm: float):
     text = text.replace("linear = [-1.5e-4, -1.5e-4, -0.5e-4]",
                         f"linear = [{-1.5e-4 * drag_scale}, {-1.5e-4 * drag_scale}, {-0.5e-4 * drag_scale}]")
     return vehicle_from_toml(text, f"hexa drag x{drag_scale} FM {fm}")
-
-
-def parse_seeds(text: str) -> list[int]:
-    out = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        if not a.strip().isdigit() or (b and not b.strip().isdigit()):
-            raise SystemExit(f"--seeds: expected integers or ranges like 21-28, got {text!r}")
-        out += list(range(int(a), int(b) + 1)) if b else [int(a)]
-    return out
 
 
 def run_seed(seed: int, duration: float, ideal: bool, cal) -> list[tuple]:
@@ -122,12 +113,12 @@ def run_seed(seed: int, duration: float, ideal: bool, cal) -> list[tuple]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seeds", default="21,22,23", help="comma-separated seeds or ranges (21-28)")
+    ap.add_argument("--seeds", type=seed_list, default="21,22,23", help="comma-separated seeds or ranges (21-28)")
     ap.add_argument("--duration", type=float, default=300.0)
     ap.add_argument("--ideal", action="store_true", help="no model mismatch beyond the coefficients")
     ap.add_argument("--workers", type=int, default=1, help="seeds run in parallel (spawned processes)")
     args = ap.parse_args()
-    seeds = parse_seeds(args.seeds)
+    seeds = args.seeds
     if args.workers < 1:
         raise SystemExit(f"--workers: expected a positive integer, got {args.workers}")
     truth, file = hexa(1.2, 0.7), hexa(1.0, 0.6)
@@ -145,8 +136,8 @@ def main() -> None:
             results = list(_print_each(seeds, results))
     else:
         results = list(_print_each(seeds, (run_seed(*job) for job in jobs)))
-    print(f"\npooled over seeds {args.seeds} (RMSE of the per-seed RMSEs): row, horizontal / vertical RMSE, "
-          "ratio to calibrated (truth), worst seed's ratio")
+    print(f"\npooled over seeds {','.join(map(str, seeds))} (RMSE of the per-seed RMSEs): row, "
+          "horizontal / vertical RMSE, ratio to calibrated (truth), worst seed's ratio")
     table = {name: np.array([[r[1], r[2]] for res in results for r in res if r[0] == name]) for name in ROWS}
     ref = np.sqrt(np.mean(table["calibrated (truth)"] ** 2, axis=0))
     for name in ROWS:

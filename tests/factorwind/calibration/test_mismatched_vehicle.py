@@ -52,12 +52,10 @@ def test_calibration_recovers_a_mismatched_vehicle(tmp_path, calibration):
     val = tmp_path / "val.mcap"
     simulate("paper-validation", vehicle=truth, seed=42, duration=60.0, mismatch=no_mismatch).write(val)
     flight = read_flight(val)
-    noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
 
-    def rmse(**kw):
-        s = estimate(flight, method="smooth", config=EstimatorConfig(noise=noise, **kw.pop("cfg", {})), **kw)
-        m = metrics(s.t, s.wind, s.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5)
-        return np.sqrt(np.mean(np.square(m["rmse"])))
+    def rmse(**kw):  # over the three axes: (N² + E² + D²) / 3 = (horizontal² + vertical²) / 3
+        h, v, _ = _rmse(flight, **kw)
+        return np.sqrt((h**2 + v**2) / 3)
 
     with_truth = rmse(vehicle=truth)
     with_cal = rmse(vehicle=file, calibration=cal, cfg=cal.config_changes())
