@@ -18,42 +18,45 @@ SEA_LEVEL_DENSITY = 1.225  # kg/m³, PX4's reference density for its drag model
 # --- linear induced-drag / blade-flapping model (eqs. 15, 16) -------------------
 
 
-def linear_drag_force(D_l, airspeed_body, omega_sum):
+def linear_drag_force(D_l: np.ndarray, airspeed_body: np.ndarray, omega_sum: np.ndarray) -> np.ndarray:
     """f_e = D_l v_r,B Σϖ (eq. 15), N; D_l (3, 3) in N/(m/s · rad/s)."""
     return np.asarray(omega_sum)[..., None] * (np.asarray(airspeed_body) @ np.asarray(D_l).T)
 
 
-def linear_drag_force_jacobian(D_l, omega_sum):
+def linear_drag_force_jacobian(D_l: np.ndarray, omega_sum: np.ndarray) -> np.ndarray:
     """∂f_e/∂v_r,B = D_l Σϖ, shape (..., 3, 3)."""
     return np.asarray(omega_sum)[..., None, None] * np.asarray(D_l)
 
 
-def linear_drag_airspeed(D, force, omega_sum):
+def linear_drag_airspeed(D: np.ndarray, force: np.ndarray, omega_sum: np.ndarray) -> np.ndarray:
     """Inverse form v_r,B = D f_e / Σϖ (eq. 16), m/s; D (3, 3) in (m/s · rad/s)/N."""
     return (np.asarray(force) @ np.asarray(D).T) / np.asarray(omega_sum)[..., None]
 
 
-def fit_linear_drag(airspeed_body, omega_sum, force, *, rcond=None):
+def fit_linear_drag(airspeed_body: np.ndarray, omega_sum: np.ndarray, force: np.ndarray, *,
+                    rcond: float | None = None) -> tuple[np.ndarray, int, np.ndarray]:
     """Least-squares D_l of eq. (15) from samples; returns (D_l (3,3), rank, singular values).
 
     Solves f_e ≈ D_l (v_r,B Σϖ) over N samples, each force component separately.
     """
     X = np.asarray(airspeed_body) * np.asarray(omega_sum)[:, None]
     coef, _, rank, sv = np.linalg.lstsq(X, np.asarray(force), rcond=rcond)
-    return coef.T, rank, sv
+    return coef.T, int(rank), sv
 
 
-def fit_linear_inverse(force, omega_sum, airspeed_body, *, rcond=None):
+def fit_linear_inverse(force: np.ndarray, omega_sum: np.ndarray, airspeed_body: np.ndarray, *,
+                       rcond: float | None = None) -> tuple[np.ndarray, int, np.ndarray]:
     """Least-squares D of eq. (16): v_r,B Σϖ ≈ D f_e; returns (D (3,3), rank, singular values)."""
     Y = np.asarray(airspeed_body) * np.asarray(omega_sum)[:, None]
     coef, _, rank, sv = np.linalg.lstsq(np.asarray(force), Y, rcond=rcond)
-    return coef.T, rank, sv
+    return coef.T, int(rank), sv
 
 
 # --- PX4 EKF2 drag model ---------------------------------------------------------
 
 
-def px4_drag_specific_force(airspeed_body, bcoef, mcoef, rho=SEA_LEVEL_DENSITY):
+def px4_drag_specific_force(airspeed_body: np.ndarray, bcoef: np.ndarray | float, mcoef: np.ndarray | float,
+                            rho: float = SEA_LEVEL_DENSITY) -> np.ndarray:
     """Specific force (m/s², body x and y) of PX4 EKF2's multirotor drag model.
 
     a = −½ ρ v|v| / BCOEF − MCOEF √(ρ/ρ₀) v per horizontal body axis, as EKF2's
@@ -66,7 +69,8 @@ def px4_drag_specific_force(airspeed_body, bcoef, mcoef, rho=SEA_LEVEL_DENSITY):
     return -0.5 * rho * v * np.abs(v) / np.asarray(bcoef) - m * v
 
 
-def px4_drag_specific_force_jacobian(airspeed_body, bcoef, mcoef, rho=SEA_LEVEL_DENSITY):
+def px4_drag_specific_force_jacobian(airspeed_body: np.ndarray, bcoef: np.ndarray | float, mcoef: np.ndarray | float,
+                                     rho: float = SEA_LEVEL_DENSITY) -> np.ndarray:
     """∂a/∂v_r,B of :func:`px4_drag_specific_force`, shape (..., 2, 3)."""
     v = np.asarray(airspeed_body)[..., :2]
     m = mcoef * np.sqrt(rho / SEA_LEVEL_DENSITY)
@@ -93,18 +97,18 @@ class RBFDragModel:
     sigma: float
     weights: np.ndarray
 
-    def basis(self, inputs):
+    def basis(self, inputs: np.ndarray) -> np.ndarray:
         """Normalised basis φ/Σφ, shape (N, K); stable far from every centre."""
         x = np.atleast_2d(np.asarray(inputs, dtype=float))
         d2 = ((x[:, None, :] - self.centres[None, :, :]) ** 2).sum(-1) / self.sigma**2
         e = np.exp(-(d2 - d2.min(axis=1, keepdims=True)))
         return e / e.sum(axis=1, keepdims=True)
 
-    def predict(self, inputs):
+    def predict(self, inputs: np.ndarray) -> np.ndarray:
         """Airspeed v_r,B, shape (N, 3), m/s."""
         return self.basis(inputs) @ self.weights.T
 
-    def jacobian(self, inputs):
+    def jacobian(self, inputs: np.ndarray) -> np.ndarray:
         """∂v_r/∂input, shape (N, 3, d)."""
         x = np.atleast_2d(np.asarray(inputs, dtype=float))
         b = self.basis(x)  # (N, K)
@@ -115,7 +119,8 @@ class RBFDragModel:
         return np.einsum("ik,nkd->nid", self.weights, db)
 
     @classmethod
-    def fit(cls, inputs, airspeed_body, *, n_centres=64, sigma=None, ridge=1e-8, seed=0):
+    def fit(cls, inputs: np.ndarray, airspeed_body: np.ndarray, *, n_centres: int = 64, sigma: float | None = None,
+            ridge: float = 1e-8, seed: int = 0) -> RBFDragModel:
         """Batch least squares for the weights; centres by k-means++-style farthest sampling.
 
         ``sigma`` defaults to the median distance between neighbouring centres.
@@ -137,7 +142,7 @@ class RBFDragModel:
         return cls(centres=centres, sigma=float(sigma), weights=W)
 
 
-def _spread_centres(x, k, rng):
+def _spread_centres(x: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
     """k points of x spread over its support (greedy farthest-point sampling from a random start)."""
     idx = [int(rng.integers(len(x)))]
     d = ((x - x[idx[0]]) ** 2).sum(-1)

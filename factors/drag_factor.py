@@ -25,7 +25,7 @@ from numba import njit
 from factors.drag import px4_drag_specific_force, px4_drag_specific_force_jacobian
 
 
-def linear_factor(key, A, b, sigmas):
+def linear_factor(key: int, A: np.ndarray, b: np.ndarray, sigmas: np.ndarray) -> gtsam.LinearContainerFactor:
     """Nonlinear-graph factor ½‖(A W − b)/σ‖² for a vector variable (linearised at W = 0)."""
     jf = gtsam.JacobianFactor(key, A, b, gtsam.noiseModel.Diagonal.Sigmas(sigmas))
     zero = gtsam.Values()
@@ -33,7 +33,20 @@ def linear_factor(key, A, b, sigmas):
     return gtsam.LinearContainerFactor(jf, zero)
 
 
-def linear_drag_factor(key, R_bn, velocity_ned, omega_sum, force_obs, D_l, sigmas):
+def linear_factor_with_bias(key: int, bias_key: int, A: np.ndarray, b: np.ndarray,
+                            sigmas: np.ndarray) -> gtsam.LinearContainerFactor:
+    """Factor ½‖(A W + B − b)/σ‖² on a wind and a force-bias variable (3-vectors; linear, C++)."""
+    jf = gtsam.JacobianFactor(key, np.asarray(A, float), bias_key, np.eye(3), np.asarray(b, float),
+                              gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, float)))
+    zero = gtsam.Values()
+    zero.insert(key, np.zeros(3))
+    zero.insert(bias_key, np.zeros(3))
+    return gtsam.LinearContainerFactor(jf, zero)
+
+
+def linear_drag_factor(key: int, R_bn: np.ndarray, velocity_ned: np.ndarray, omega_sum: np.ndarray,
+                       force_obs: np.ndarray, D_l: np.ndarray,
+                       sigmas: np.ndarray) -> tuple[gtsam.LinearContainerFactor, np.ndarray, np.ndarray]:
     """Factor for f_obs ≈ D_l Σϖ Rᵀ(ṙ − W); ``sigmas`` (3,) N.  Returns (factor, A, b)."""
     K = omega_sum * (np.asarray(D_l) @ R_bn.T)  # ∂f/∂(ṙ − W)
     A = -K
@@ -41,14 +54,17 @@ def linear_drag_factor(key, R_bn, velocity_ned, omega_sum, force_obs, D_l, sigma
     return linear_factor(key, A, b, np.asarray(sigmas, dtype=float)), A, b
 
 
-def airspeed_factor(key, R_bn, velocity_ned, airspeed_obs, sigmas):
+def airspeed_factor(key: int, R_bn: np.ndarray, velocity_ned: np.ndarray, airspeed_obs: np.ndarray,
+                    sigmas: np.ndarray) -> tuple[gtsam.LinearContainerFactor, np.ndarray, np.ndarray]:
     """Factor for an airspeed measurement v_r,B ≈ Rᵀ(ṙ − W) (the RBF inverse drag model)."""
     A = -R_bn.T
     b = airspeed_obs - R_bn.T @ velocity_ned
     return linear_factor(key, A, b, np.asarray(sigmas, dtype=float)), A, b
 
 
-def px4_drag_residual(wind, R_bn, velocity_ned, accel_obs_xy, bcoef, mcoef, rho):
+def px4_drag_residual(wind: np.ndarray, R_bn: np.ndarray, velocity_ned: np.ndarray, accel_obs_xy: np.ndarray,
+                      bcoef: np.ndarray | float, mcoef: np.ndarray | float,
+                      rho: float) -> tuple[np.ndarray, np.ndarray]:
     """Residual (2,) m/s² and Jacobian (2,3) of PX4's drag model against the accelerometer."""
     v_body = R_bn.T @ (velocity_ned - wind)
     pred = px4_drag_specific_force(v_body, bcoef, mcoef, rho)
@@ -56,7 +72,9 @@ def px4_drag_residual(wind, R_bn, velocity_ned, accel_obs_xy, bcoef, mcoef, rho)
     return pred - accel_obs_xy, J
 
 
-def px4_drag_factor(key, R_bn, velocity_ned, accel_obs_xy, bcoef, mcoef, rho, sigmas):
+def px4_drag_factor(key: int, R_bn: np.ndarray, velocity_ned: np.ndarray, accel_obs_xy: np.ndarray,
+                    bcoef: np.ndarray | float, mcoef: np.ndarray | float, rho: float,
+                    sigmas: np.ndarray) -> gtsam.CustomFactor:
     """CustomFactor on W for PX4's drag model; ``sigmas`` (2,) m/s²; never raises."""
     R_bn, velocity_ned = np.asarray(R_bn, float), np.asarray(velocity_ned, float)
     accel_obs_xy, bcoef = np.asarray(accel_obs_xy, float), np.asarray(bcoef, float)
@@ -73,13 +91,13 @@ def px4_drag_factor(key, R_bn, velocity_ned, accel_obs_xy, bcoef, mcoef, rho, si
     return gtsam.CustomFactor(gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, float)), [key], error)
 
 
-def quadratic_drag(airspeed_body, coef):
+def quadratic_drag(airspeed_body: np.ndarray, coef: np.ndarray) -> np.ndarray:
     """Airframe (bluff-body) drag −c ⊙ v‖v‖, N, with c = ½ ρ C_D S per body axis (N s²/m²)."""
     v = np.asarray(airspeed_body, dtype=float)
     return -np.asarray(coef) * v * np.linalg.norm(v, axis=-1, keepdims=True)
 
 
-def quadratic_drag_jacobian(airspeed_body, coef):
+def quadratic_drag_jacobian(airspeed_body: np.ndarray, coef: np.ndarray) -> np.ndarray:
     """∂/∂v of :func:`quadratic_drag` for one airspeed (3,): −diag(c)(‖v‖ I + v vᵀ/‖v‖), (3, 3)."""
     v = np.asarray(airspeed_body, dtype=float)
     n = np.linalg.norm(v)
@@ -87,7 +105,8 @@ def quadratic_drag_jacobian(airspeed_body, coef):
     return -np.asarray(coef)[:, None] * inner
 
 
-def drag_residual(wind, bias, A, b, R_bn, velocity_ned, quad_coef):
+def drag_residual(wind: np.ndarray, bias: np.ndarray, A: np.ndarray, b: np.ndarray, R_bn: np.ndarray,
+                  velocity_ned: np.ndarray, quad_coef: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Residual (3,) N of linear + quadratic drag, and ∂/∂wind (3,3).
 
     r = A W − b + β + q(v̄),  v̄ = Rᵀ(ṙ − W) at the interval's midpoint, where
@@ -98,7 +117,9 @@ def drag_residual(wind, bias, A, b, R_bn, velocity_ned, quad_coef):
     return r, J
 
 
-def drag_residual_with_parameters(wind, bias, scale, quad_coef, A, b, force_obs, R_bn, velocity_ned):
+def drag_residual_with_parameters(wind: np.ndarray, bias: np.ndarray, scale: np.ndarray, quad_coef: np.ndarray,
+                                  A: np.ndarray, b: np.ndarray, force_obs: np.ndarray, R_bn: np.ndarray,
+                                  velocity_ned: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Residual (3,) N with drag parameters, ∂/∂wind (3,3) and ∂/∂[scale, quad_coef] (3,6).
 
     r = s ⊙ (A W − b + f_obs) − f_obs + β + q(v̄; c):  the linear model
@@ -134,8 +155,9 @@ def _drag_kernel(wind, bias, s, c, A, b, u, R, vel, r, J, Jp):
             J[i, k] = s[i] * A[i, k] - (dq[i, 0] * R[k, 0] + dq[i, 1] * R[k, 1] + dq[i, 2] * R[k, 2])
 
 
-def drag_force_factor(wind_key, A, b, R_bn, velocity_ned, quad_coef, sigmas, bias_key=None, params_key=None,
-                      force_obs=None):
+def drag_force_factor(wind_key: int, A: np.ndarray, b: np.ndarray, R_bn: np.ndarray, velocity_ned: np.ndarray,
+                      quad_coef: np.ndarray, sigmas: np.ndarray, bias_key: int | None = None,
+                      params_key: int | None = None, force_obs: np.ndarray | None = None) -> gtsam.CustomFactor:
     """CustomFactor for linear + quadratic drag on W, a force bias and drag parameters; never raises.
 
     ``params_key``: a 6-vector [s_x, s_y, s_z, c_x, c_y, c_z] (per-axis scale of

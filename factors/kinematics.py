@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 
-def rotor_air_velocity(R_bn, velocity_ned, wind_ned, omega_body, rotor_positions, body_to_rotor):
+def rotor_air_velocity(R_bn: np.ndarray, velocity_ned: np.ndarray, wind_ned: np.ndarray, omega_body: np.ndarray,
+                       rotor_positions: np.ndarray, body_to_rotor: np.ndarray) -> np.ndarray:
     """v_k in each rotor frame, m/s, shape (N, n, 3).
 
     R_bn (N, 3, 3) body → NED; velocity_ned, wind_ned, omega_body (N, 3);
@@ -24,12 +25,12 @@ def rotor_air_velocity(R_bn, velocity_ned, wind_ned, omega_body, rotor_positions
     return np.einsum("kij,nkj->nki", body_to_rotor, airspeed_body[:, None, :] + lever)
 
 
-def rotor_air_velocity_jacobian_wind(R_bn, body_to_rotor):
+def rotor_air_velocity_jacobian_wind(R_bn: np.ndarray, body_to_rotor: np.ndarray) -> np.ndarray:
     """∂v_k/∂v_w = −R_pb,k Rᵀ, shape (N, n, 3, 3) (constant in the wind)."""
     return -np.einsum("kij,nlj->nkil", body_to_rotor, R_bn)
 
 
-def split_axial(v_rotor):
+def split_axial(v_rotor: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Split rotor-frame velocities (..., 3) into (v_xy, v_xy², v_c): in-plane speed, its square, climb rate."""
     v_rotor = np.asarray(v_rotor)
     v_xy2 = v_rotor[..., 0] ** 2 + v_rotor[..., 1] ** 2

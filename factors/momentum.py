@@ -35,17 +35,17 @@ _RTOL = 1e-14
 _VRS_CENTRE, _VRS_AXIAL, _VRS_INPLANE = 1.2, 0.8, 0.9
 
 
-def hover_thrust(rho, diameter, c_t, omega):
+def hover_thrust(rho: float, diameter: np.ndarray | float, c_t: np.ndarray | float, omega: np.ndarray) -> np.ndarray:
     """Static thrust T_h = ρ D⁴ C_T ϖ² (N), ϖ the rotor speed in rad/s."""
     return rho * diameter**4 * c_t * np.square(omega)
 
 
-def hover_induced_velocity_from_thrust(rho, area, thrust):
+def hover_induced_velocity_from_thrust(rho: float, area: np.ndarray | float, thrust: np.ndarray) -> np.ndarray:
     """v_h = sqrt(T / (2 ρ A)) in m/s; ``thrust`` ≥ 0 in N, ``area`` in m²."""
     return np.sqrt(np.asarray(thrust, dtype=float) / (2.0 * rho * area))
 
 
-def hover_induced_velocity(diameter, c_t, omega):
+def hover_induced_velocity(diameter: np.ndarray | float, c_t: np.ndarray | float, omega: np.ndarray) -> np.ndarray:
     """v_h from rotor speed: sqrt(ρD⁴C_Tϖ² / (2ρπD²/4)) = |ϖ| D sqrt(2 C_T / π), m/s.
 
     Independent of the air density.  d v_h / d ϖ = D sqrt(2 C_T / π) sign(ϖ).
@@ -54,7 +54,7 @@ def hover_induced_velocity(diameter, c_t, omega):
 
 
 @njit(cache=True)
-def solve_scalar(v_h, v_xy, v_c, initial):
+def solve_scalar(v_h: float, v_xy: float, v_c: float, initial: float) -> float:
     """Scalar kernel of :func:`induced_velocity` (compiled; also called by the factors' kernels)."""
     if not v_h > 0.0:
         return 0.0
@@ -92,7 +92,8 @@ def _induced_velocity_ufunc(v_h, v_xy, v_c, initial):
     return solve_scalar(v_h, v_xy, v_c, initial)
 
 
-def induced_velocity(v_h, v_xy, v_c, initial=None):
+def induced_velocity(v_h: np.ndarray, v_xy: np.ndarray, v_c: np.ndarray,
+                     initial: np.ndarray | None = None) -> np.ndarray:
     """Induced velocity v_i (m/s) of eq. (7); broadcasts over all arguments.
 
     ``v_h`` ≥ 0; where ``v_h`` is 0 (rotor stopped) ``v_i`` is 0.  In the normal
@@ -107,17 +108,18 @@ def induced_velocity(v_h, v_xy, v_c, initial=None):
     return _induced_velocity_ufunc(v_h, v_xy, v_c, 0.0 if initial is None else initial)
 
 
-def slipstream_speed(v_xy, v_c, v_i):
+def slipstream_speed(v_xy: np.ndarray, v_c: np.ndarray, v_i: np.ndarray) -> np.ndarray:
     """U = sqrt(v_xy² + (v_i + v_c)²), m/s."""
     return np.sqrt(np.square(v_xy) + np.square(np.add(v_i, v_c)))
 
 
-def thrust(rho, area, v_xy, v_c, v_i):
+def thrust(rho: float, area: np.ndarray | float, v_xy: np.ndarray, v_c: np.ndarray, v_i: np.ndarray) -> np.ndarray:
     """T = 2 ρ A v_i U (eq. 6), N."""
     return 2.0 * rho * area * v_i * slipstream_speed(v_xy, v_c, v_i)
 
 
-def aero_power(rho, area, v_h, v_xy, v_c, v_i=None):
+def aero_power(rho: float, area: np.ndarray | float, v_h: np.ndarray, v_xy: np.ndarray, v_c: np.ndarray,
+               v_i: np.ndarray | None = None) -> np.ndarray:
     """Ideal aerodynamic power P_a = 2 ρ A v_i U (v_i + v_c) (eq. 8), W.
 
     On the solution of eq. (7) ``v_i U = v_h²``, so P_a = 2 ρ A v_h² (v_i + v_c),
@@ -128,12 +130,12 @@ def aero_power(rho, area, v_h, v_xy, v_c, v_i=None):
     return 2.0 * rho * area * v_i * slipstream_speed(v_xy, v_c, v_i) * (v_i + v_c)
 
 
-def hover_power(rho, area, v_h):
+def hover_power(rho: float, area: np.ndarray | float, v_h: np.ndarray) -> np.ndarray:
     """P_h = 2 ρ A v_h³, W."""
     return 2.0 * rho * area * np.power(v_h, 3)
 
 
-def power_ratio(v_h, v_xy, v_c, v_i=None):
+def power_ratio(v_h: np.ndarray, v_xy: np.ndarray, v_c: np.ndarray, v_i: np.ndarray | None = None) -> np.ndarray:
     """P_a / P_h = (v_i + v_c) / v_h (eq. 9), dimensionless."""
     if v_i is None:
         v_i = induced_velocity(v_h, v_xy, v_c)
@@ -150,7 +152,7 @@ class InducedVelocityDerivatives(NamedTuple):
 
 
 @njit(cache=True)
-def derivatives_scalar(v_h, v_xy2, v_c, v):
+def derivatives_scalar(v_h: float, v_xy2: float, v_c: float, v: float) -> tuple[float, float, float]:
     """(∂v_i/∂v_xy², ∂v_i/∂v_c, ∂v_i/∂v_h) at the root v: scalar kernel, implicit differentiation.
 
     G = v²(v_xy² + (v+v_c)²) − v_h⁴ = 0,  G_v = 2v s + 2v²(v+v_c),  ∂v/∂X = −G_X / G_v.
@@ -177,7 +179,8 @@ def _d_vh_ufunc(v_h, v_xy2, v_c, v):
     return derivatives_scalar(v_h, v_xy2, v_c, v)[2]
 
 
-def induced_velocity_derivatives(v_h, v_xy, v_c, v_i=None) -> InducedVelocityDerivatives:
+def induced_velocity_derivatives(v_h: np.ndarray, v_xy: np.ndarray, v_c: np.ndarray,
+                                 v_i: np.ndarray | None = None) -> InducedVelocityDerivatives:
     """∂v_i/∂(v_xy, v_xy², v_c, v_h) by implicit differentiation of eq. (7) squared.
 
     Where v_h = 0 every derivative is 0.
@@ -203,7 +206,8 @@ class AeroPowerDerivatives(NamedTuple):
     d_vh: np.ndarray
 
 
-def aero_power_derivatives(rho, area, v_h, v_xy, v_c, v_i=None) -> AeroPowerDerivatives:
+def aero_power_derivatives(rho: float, area: np.ndarray | float, v_h: np.ndarray, v_xy: np.ndarray, v_c: np.ndarray,
+                           v_i: np.ndarray | None = None) -> AeroPowerDerivatives:
     """∂P_a/∂(v_xy, v_xy², v_c, v_h) along the solution of eq. (7).
 
     From P_a = 2ρA v_h² (v_i + v_c):  ∂P/∂X = 2ρA v_h² (∂v_i/∂X + ∂v_c/∂X), and
@@ -222,7 +226,7 @@ def aero_power_derivatives(rho, area, v_h, v_xy, v_c, v_i=None) -> AeroPowerDeri
 
 
 @njit(cache=True)
-def state_scalar(v_h, v_xy, v_c, v_i):
+def state_scalar(v_h: float, v_xy: float, v_c: float, v_i: float) -> int:
     """Scalar kernel of :func:`operating_state`."""
     if not v_h > 0.0:
         return NORMAL
@@ -242,7 +246,7 @@ def _state_ufunc(v_h, v_xy, v_c, v_i):
     return state_scalar(v_h, v_xy, v_c, v_i)
 
 
-def operating_state(v_h, v_xy, v_c, v_i=None):
+def operating_state(v_h: np.ndarray, v_xy: np.ndarray, v_c: np.ndarray, v_i: np.ndarray | None = None) -> np.ndarray:
     """Classify each operating point: NORMAL (0), VORTEX_RING (1) or WINDMILL (2).
 
     Vortex ring state, where momentum theory is invalid (the paper's Fig. 4):

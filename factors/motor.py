@@ -12,18 +12,21 @@ from typing import NamedTuple
 import numpy as np
 
 
-def motor_torque(current, k_q0, k_q1):
+def motor_torque(current: np.ndarray, k_q0: np.ndarray | float, k_q1: np.ndarray | float) -> np.ndarray:
     """τ_m = (K_q0 − K_q1 i_a) i_a (eq. 10), N m."""
     current = np.asarray(current, dtype=float)
     return (k_q0 - k_q1 * current) * current
 
 
-def motor_power(current, omega, k_q0, k_q1):
+def motor_power(current: np.ndarray, omega: np.ndarray, k_q0: np.ndarray | float,
+                k_q1: np.ndarray | float) -> np.ndarray:
     """Mechanical motor power P_m = τ_m ϖ (eq. 12), W."""
     return motor_torque(current, k_q0, k_q1) * omega
 
 
-def aero_power_from_esc(current, omega, omega_dot, k_q0, k_q1, rotor_inertia, figure_of_merit):
+def aero_power_from_esc(current: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, k_q0: np.ndarray | float,
+                        k_q1: np.ndarray | float, rotor_inertia: np.ndarray | float,
+                        figure_of_merit: np.ndarray | float) -> np.ndarray:
     """Aerodynamic power P_a = FM ((K_q0 − K_q1 i_a) i_a − I_r ϖ̇) ϖ (eq. 14), W."""
     return figure_of_merit * (motor_torque(current, k_q0, k_q1) - rotor_inertia * omega_dot) * omega
 
@@ -37,7 +40,9 @@ class AeroPowerSensitivity(NamedTuple):
     d_figure_of_merit: np.ndarray
 
 
-def aero_power_sensitivity(current, omega, omega_dot, k_q0, k_q1, rotor_inertia, figure_of_merit):
+def aero_power_sensitivity(current: np.ndarray, omega: np.ndarray, omega_dot: np.ndarray, k_q0: np.ndarray | float,
+                           k_q1: np.ndarray | float, rotor_inertia: np.ndarray | float,
+                           figure_of_merit: np.ndarray | float) -> AeroPowerSensitivity:
     """Partial derivatives of eq. (14), used to turn sensor noise into power noise."""
     current = np.asarray(current, dtype=float)
     net_torque = motor_torque(current, k_q0, k_q1) - rotor_inertia * np.asarray(omega_dot)
@@ -49,12 +54,12 @@ def aero_power_sensitivity(current, omega, omega_dot, k_q0, k_q1, rotor_inertia,
     )
 
 
-def aero_power_coaxial(p_motor, p0, beta):
+def aero_power_coaxial(p_motor: np.ndarray, p0: np.ndarray | float, beta: np.ndarray | float) -> np.ndarray:
     """The paper's coaxial fit P_a = P_0 + β P_m (Fig. 10), W."""
     return p0 + beta * np.asarray(p_motor)
 
 
-def current_for_torque(torque, k_q0, k_q1):
+def current_for_torque(torque: np.ndarray, k_q0: np.ndarray | float, k_q1: np.ndarray | float) -> np.ndarray:
     """Current that makes motor torque ``torque`` (inverse of eq. 10), A.
 
     Takes the smaller root of K_q1 i² − K_q0 i + τ = 0 (the one continuous
@@ -69,6 +74,7 @@ def current_for_torque(torque, k_q0, k_q1):
     return 2.0 * torque / (k_q0 + np.sqrt(disc))
 
 
-def rotor_speed_dynamics(motor_torque_nm, aero_torque_nm, rotor_inertia):
+def rotor_speed_dynamics(motor_torque_nm: np.ndarray, aero_torque_nm: np.ndarray,
+                         rotor_inertia: np.ndarray | float) -> np.ndarray:
     """ϖ̇ = (τ_m − D_r) / I_r (eq. 11), rad/s²."""
     return (np.asarray(motor_torque_nm) - aero_torque_nm) / rotor_inertia

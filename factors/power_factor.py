@@ -17,13 +17,16 @@ down-weighted by ``vrs_weight`` (0 excludes them), judged at a reference
 wind fixed while the optimiser iterates (:func:`freeze_states`); an optional Huber loss
 (threshold ``huber_k`` in σ) acts **per rotor** by iteratively reweighting
 inside the factor, not on the whole block.  The callback never raises: a
-failure returns a zero residual and is counted in ``failures``.
+failure returns a zero residual and is counted in a :class:`FactorHealth`.
+The blocks and operating points are immutable: one block can serve several
+graphs (a causal pass, a gain pass, the final smoothing) in any order.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import gtsam
 import numpy as np
@@ -32,13 +35,14 @@ from numba import njit
 from factors.momentum import NORMAL, derivatives_scalar, solve_scalar, state_scalar
 
 
-@dataclass
+@dataclass(frozen=True)
 class PowerBlock:
-    """m rotor-power measurements sharing one wind variable; all arrays float64.
+    """m rotor-power measurements sharing one wind variable; all arrays float64, never changed after building.
 
     world_to_rotor (m,3,3); rotor_motion (m,3) m/s; v_h (m,) m/s; p_meas (m,) W;
     sigma (m,) W; area (m,) m²; rho kg/m³; rotor (m,) int, the rotor index of
-    each measurement (used with a power-scale variable).
+    each measurement (used with a power-scale variable).  ``horizontal`` False:
+    the block informs the vertical wind only (see :func:`power_model`).
     """
 
     world_to_rotor: np.ndarray
@@ -56,15 +60,42 @@ class PowerBlock:
     sigma_rest: np.ndarray | None = None
     speed_meas: np.ndarray | None = None
     vh_speed: np.ndarray | None = None
-    dp_dvh: np.ndarray | None = field(default=None, repr=False)
-    active: np.ndarray | None = None  # (m,) bool: frozen normal-working-state mask (see freeze_states)
-    horizontal: bool = True  # False: the factor informs the vertical wind only (see power_model)
-    horizontal_ref: np.ndarray | None = None  # (2,) NED m/s used for the horizontal when horizontal is False
-    v_i: np.ndarray | None = field(default=None, repr=False)  # warm start, updated in place
-    failures: int = 0
+    horizontal: bool = True
 
-    def __len__(self):
+    def __len__(self) -> int:
         return len(self.p_meas)
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Where a block's measurements are judged while an optimiser iterates (see :func:`freeze_states`).
+
+    ``active`` (m,) bool: the normal-working-state mask; ``horizontal_ref`` (2,) NED m/s: the
+    horizontal wind a vertical-only block uses, or None; ``v_i`` (m,) m/s: the induced velocities
+    at the reference wind, a warm start for the factor's Newton solves.
+    """
+
+    active: np.ndarray
+    horizontal_ref: np.ndarray | None
+    v_i: np.ndarray
+
+
+class PowerEvaluation(NamedTuple):
+    """The power model at one wind: ``p`` (m,) W, ``J`` = ∂P/∂W (m,3) W/(m/s), ``state`` (m,) int8
+    operating states, ``dp_dvh`` (m,) ∂P/∂v_h W/(m/s), ``v_i`` (m,) induced velocities m/s."""
+
+    p: np.ndarray
+    J: np.ndarray
+    state: np.ndarray
+    dp_dvh: np.ndarray
+    v_i: np.ndarray
+
+
+class FactorHealth:
+    """Counts the factor evaluations that failed (and were zeroed) in one graph; the callbacks never raise."""
+
+    def __init__(self) -> None:
+        self.failures = 0
 
 
 @njit(cache=True)
@@ -90,32 +121,42 @@ def _power_kernel(W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh):
         state[j] = state_scalar(v_h[j], vxy, vc, vi)
 
 
-def power_model(block: PowerBlock, wind):
-    """Modelled power (m,) W, its Jacobian ∂P/∂W (m,3) W/(m/s) and operating states (m,).
+def evaluate_power(block: PowerBlock, wind: np.ndarray, *, horizontal_ref: np.ndarray | None = None,
+                   v_i: np.ndarray | None = None) -> PowerEvaluation:
+    """The power model of every measurement of ``block`` at ``wind`` (3,) NED m/s; pure.
 
-    With ``block.horizontal`` False the horizontal wind is taken from
-    ``block.horizontal_ref`` (set by :func:`freeze_states`), not from ``wind``,
-    and the Jacobian's horizontal columns are zero: the factor then informs
-    only the vertical wind, exactly.
+    With ``block.horizontal`` False the horizontal wind is ``horizontal_ref`` (2,) (zero if None),
+    not ``wind``'s, and the Jacobian's horizontal columns are zero: the block then informs only the
+    vertical wind, exactly.  ``v_i`` (m,): a warm start for the induced velocities (not changed).
     """
     m = len(block)
     wind = np.asarray(wind, dtype=float)
     if not block.horizontal:
-        ref = np.zeros(2) if block.horizontal_ref is None else block.horizontal_ref
+        ref = np.zeros(2) if horizontal_ref is None else horizontal_ref
         wind = np.array([ref[0], ref[1], wind[2]])
-    if block.v_i is None:
-        block.v_i = np.zeros(m)
-    p, J, state = np.empty(m), np.empty((m, 3)), np.empty(m, dtype=np.int8)
-    block.dp_dvh = np.empty(m)
-    _power_kernel(block.world_to_rotor, block.rotor_motion, block.v_h, block.area, block.rho, block.v_i,
-                  wind, p, J, state, block.dp_dvh)
+    v_i = np.zeros(m) if v_i is None else np.array(v_i, dtype=float)
+    p, J, state, dp_dvh = np.empty(m), np.empty((m, 3)), np.empty(m, dtype=np.int8), np.empty(m)
+    _power_kernel(block.world_to_rotor, block.rotor_motion, block.v_h, block.area, block.rho, v_i,
+                  wind, p, J, state, dp_dvh)
     if not block.horizontal:
         J[:, :2] = 0.0
-    return p, J, state
+    return PowerEvaluation(p, J, state, dp_dvh, v_i)
 
 
-def whitened_residual(block: PowerBlock, wind, gain=None):
-    """Whitened, weighted residual (m,), Jacobians ∂/∂W (m,3) and ∂/∂gain (m, n) or None.
+def power_model(block: PowerBlock, wind: np.ndarray, *, horizontal_ref: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Modelled power (m,) W, its Jacobian ∂P/∂W (m,3) W/(m/s) and operating states (m,); pure.
+
+    See :func:`evaluate_power` for vertical-only blocks.
+    """
+    ev = evaluate_power(block, wind, horizontal_ref=horizontal_ref)
+    return ev.p, ev.J, ev.state
+
+
+def whitened_residual(block: PowerBlock, wind: np.ndarray, gain: np.ndarray | None = None,
+                      operating: OperatingPoint | None = None, v_i: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Whitened, weighted residual (m,), Jacobians ∂/∂W (m,3) and ∂/∂gain (m, n) or None; pure.
 
     With ``gain`` (n,) the measured power of rotor k is modelled as
     gain_k P_model (gain = FM_file / FM_true corrects the figure of merit).
@@ -126,23 +167,31 @@ def whitened_residual(block: PowerBlock, wind, gain=None):
     gain or the wind to cancel it; when the block carries the split of σ, σ is
     evaluated at the current gain and wind (the effective-variance treatment
     of errors in variables), which keeps the expected cost flat along them.
+    ``operating``: the frozen operating point (else the states at ``wind`` decide);
+    ``v_i``: a warm start for the induced velocities.
     """
-    p, J, state = power_model(block, wind)
+    e, H, Hg, _ = _whitened(block, wind, gain, operating, v_i)
+    return e, H, Hg
+
+
+def _whitened(block, wind, gain, operating, v_i):
+    ref = None if operating is None else operating.horizontal_ref
+    ev = evaluate_power(block, wind, horizontal_ref=ref, v_i=v_i)
     m = len(block)
     n = 0 if gain is None else len(gain)
     if n and (block.rotor is None or (m and block.rotor.max() >= n)):
         raise ValueError("the power-gain vector is shorter than the block's rotor indices")
     g = np.ones(m) if gain is None else np.asarray(gain, dtype=float)[block.rotor]
     split = block.sigma_rest is not None
-    active = (state == NORMAL) if block.active is None else block.active
+    active = (ev.state == NORMAL) if operating is None else operating.active
     e, H = np.empty(m), np.empty((m, 3))
     Hg = np.zeros((m, n))
-    _whiten_kernel(p, J, block.dp_dvh, block.p_meas, block.sigma,
+    _whiten_kernel(ev.p, ev.J, ev.dp_dvh, block.p_meas, block.sigma,
                    block.sigma_rest if split else block.sigma, block.speed_meas if split else block.sigma,
                    block.vh_speed if split else block.sigma, split, g, active, block.vrs_weight,
                    -1.0 if block.huber_k is None else block.huber_k,
                    np.zeros(m, dtype=np.int64) if block.rotor is None else block.rotor, e, H, Hg)
-    return e, H, (Hg if gain is not None else None)
+    return e, H, (Hg if gain is not None else None), ev.v_i
 
 
 @njit(cache=True)
@@ -166,23 +215,29 @@ def _whiten_kernel(p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh
             Hg[j, rotor[j]] = p[j] / sigma * s
 
 
-def power_factor(key: int, block: PowerBlock, gain_key: int | None = None, n_rotors: int = 0):
+def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None = None, *,
+                 gain_key: int | None = None, n_rotors: int = 0, health: FactorHealth | None = None
+                 ) -> gtsam.CustomFactor:
     """A GTSAM factor on wind variable ``key`` (a 3-vector) for one block.
 
     With ``gain_key`` it also acts on an n_rotors-vector of power gains
     (see :func:`whitened_residual`); the block's ``rotor`` indices pick them.
+    ``operating`` fixes the operating states (:func:`freeze_states`); the factor keeps its own warm
+    start for the induced velocities.  A failed evaluation is zeroed and counted in ``health``.
     """
     m = len(block)
     keys = [key] if gain_key is None else [key, gain_key]
+    warm = [None if operating is None else operating.v_i]
 
     def error(this, values, jacobians):
         try:
             gain = None if gain_key is None else values.atVector(gain_key)
-            e, H, Hs = whitened_residual(block, values.atVector(key), gain)
+            e, H, Hs, warm[0] = _whitened(block, values.atVector(key), gain, operating, warm[0])
             if not math.isfinite(e.sum() + H.sum()):
                 raise FloatingPointError
         except Exception:  # a callback must never raise (gtsam-notes.md)
-            block.failures += 1
+            if health is not None:
+                health.failures += 1
             e, H, Hs = np.zeros(m), np.zeros((m, 3)), np.zeros((m, n_rotors))
         if jacobians is not None:
             jacobians[0] = H
@@ -193,8 +248,8 @@ def power_factor(key: int, block: PowerBlock, gain_key: int | None = None, n_rot
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(m), keys, error)
 
 
-def freeze_states(block: PowerBlock, wind) -> np.ndarray:
-    """Fix which measurements count as normal working state, judged at ``wind``.
+def freeze_states(block: PowerBlock, wind: np.ndarray) -> OperatingPoint:
+    """The operating point of ``block`` judged at ``wind`` (3,) NED m/s; pure.
 
     For a vertical-only block this also fixes the horizontal wind it uses.
 
@@ -202,15 +257,13 @@ def freeze_states(block: PowerBlock, wind) -> np.ndarray:
     by walking into the vortex ring state, where the factor switches itself
     off; the estimators judge it at a reference estimate (the previous state
     online, the previous solution offline) and keep it while they iterate.
-    Returns the operating states.
     """
-    if not block.horizontal:
-        block.horizontal_ref = np.array(wind, dtype=float)[:2].copy()
-    states = operating_states(block, wind)
-    block.active = states == NORMAL
-    return states
+    wind = np.asarray(wind, dtype=float)
+    ref = None if block.horizontal else wind[:2].copy()
+    ev = evaluate_power(block, wind, horizontal_ref=ref)
+    return OperatingPoint(active=ev.state == NORMAL, horizontal_ref=ref, v_i=ev.v_i)
 
 
-def operating_states(block: PowerBlock, wind):
-    """Operating state of every measurement of a block at ``wind`` (for the summary)."""
+def operating_states(block: PowerBlock, wind: np.ndarray) -> np.ndarray:
+    """Operating state (m,) of every measurement of a block at ``wind`` (for the summary)."""
     return power_model(block, np.asarray(wind, dtype=float))[2]

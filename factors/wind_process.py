@@ -25,7 +25,7 @@ import gtsam
 import numpy as np
 
 
-def random_walk_sigmas(dt, q_horizontal, q_vertical):
+def random_walk_sigmas(dt: float, q_horizontal: float, q_vertical: float) -> np.ndarray:
     """Per-axis σ (3,) m/s of the wind change over ``dt`` s."""
     return np.array([q_horizontal, q_horizontal, q_vertical]) * np.sqrt(dt)
 
@@ -33,13 +33,15 @@ def random_walk_sigmas(dt, q_horizontal, q_vertical):
 _FREE = 1e6  # σ factor of the components a partial step factor leaves out (they weigh 1e-12)
 
 
-def random_walk_factor(key_a, key_b, dt, q_horizontal, q_vertical):
+def random_walk_factor(key_a: int, key_b: int, dt: float, q_horizontal: float,
+                       q_vertical: float) -> gtsam.BetweenFactorVector:
     """W_b − W_a ~ N(0, diag(q² Δt)), Gaussian."""
     noise = gtsam.noiseModel.Diagonal.Sigmas(random_walk_sigmas(dt, q_horizontal, q_vertical))
     return gtsam.BetweenFactorVector(key_a, key_b, np.zeros(3), noise)
 
 
-def robust_random_walk_factors(key_a, key_b, dt, q_horizontal, q_vertical, huber_k):
+def robust_random_walk_factors(key_a: int, key_b: int, dt: float, q_horizontal: float, q_vertical: float,
+                               huber_k: float) -> list[gtsam.BetweenFactorVector]:
     """[horizontal, vertical] step factors, each Huber beyond ``huber_k`` σ of its own whitened step.
 
     Each is a 3-vector ``BetweenFactorVector`` (C++) whose other components
@@ -55,7 +57,8 @@ def robust_random_walk_factors(key_a, key_b, dt, q_horizontal, q_vertical, huber
     return out
 
 
-def gauss_markov_factor(key_a, key_b, dt, tau, sigma_horizontal, sigma_vertical, mean=None):
+def gauss_markov_factor(key_a: int, key_b: int, dt: float, tau: float, sigma_horizontal: float, sigma_vertical: float,
+                        mean: np.ndarray | None = None) -> gtsam.LinearContainerFactor:
     """W_b − m = φ (W_a − m) + n, with φ = e^{−Δt/τ} and stationary σ per axis."""
     phi = np.exp(-dt / tau)
     stationary = np.array([sigma_horizontal, sigma_horizontal, sigma_vertical])
@@ -69,7 +72,7 @@ def gauss_markov_factor(key_a, key_b, dt, tau, sigma_horizontal, sigma_vertical,
     return gtsam.LinearContainerFactor(jf, zero)
 
 
-def wind_prior(key, mean, sigmas):
+def wind_prior(key: int, mean: np.ndarray, sigmas: np.ndarray) -> gtsam.PriorFactorVector:
     """Prior W ~ N(mean, diag(σ²)), m/s."""
     return gtsam.PriorFactorVector(key, np.asarray(mean, dtype=float),
                                    gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, dtype=float)))

@@ -16,7 +16,8 @@ from pathlib import Path
 
 from factorwind.errors import FactorwindError
 
-SAMPLE = Path(__file__).resolve().parent.parent / "datasets" / "sample-flight.mcap"
+# the repository's datasets/sample-flight.mcap, which an installed package carries as package data
+SAMPLE = Path(__file__).resolve().parent / "data" / "sample-flight.mcap"
 TRAINING = dict(scenario="paper-training", seed=7, duration=180.0)
 
 
@@ -34,7 +35,7 @@ def run_demo(out_dir, *, flight_path=None, simulate_flight=False, log=print) -> 
     out = Path(out_dir)
     if not simulate_flight and not Path(flight_path or SAMPLE).exists():
         raise FactorwindError(
-            f"{flight_path or SAMPLE}: sample flight not found (run from a checkout, or pass --flight)")
+            f"{flight_path or SAMPLE}: sample flight not found (reinstall factorwind, or pass --flight)")
     out.mkdir(parents=True, exist_ok=True)
     if simulate_flight:
         flight_path = out / "validation-flight.mcap"
@@ -42,7 +43,7 @@ def run_demo(out_dir, *, flight_path=None, simulate_flight=False, log=print) -> 
         simulate("paper-validation", seed=1, duration=60.0).write(flight_path)
     flight_path = Path(flight_path or SAMPLE)
     if not flight_path.exists():
-        raise FactorwindError(f"{flight_path}: sample flight not found (run from a checkout, or pass --flight)")
+        raise FactorwindError(f"{flight_path}: sample flight not found (reinstall factorwind, or pass --flight)")
 
     train_path = out / "training-flight.mcap"
     log(f"simulating a {TRAINING['duration']:.0f} s {TRAINING['scenario']} flight (seed {TRAINING['seed']}) "
@@ -54,12 +55,12 @@ def run_demo(out_dir, *, flight_path=None, simulate_flight=False, log=print) -> 
     log(f"calibrated: {cal_path}")
 
     flight = read_flight(flight_path, required=("/imu", "/pose", "/esc"))
-    cfg = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise")),
-                          **cal.config_changes())
+    cfg = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))).with_settings(
+        cal.config_changes())
     series = []
     for method in ("online", "smooth"):
         s = estimate(flight, method=method, config=cfg, calibration=cal)
-        log(f"{method}: {s.summary['states']} wind states, real-time factor {s.summary['real_time_factor']:.0f}x")
+        log(f"{method}: {s.summary.states} wind states, real-time factor {s.summary.real_time_factor:.0f}x")
         series.append(s)
     wind_path = out / "wind.mcap"
     write_estimates(wind_path, series, flight, cfg)

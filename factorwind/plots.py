@@ -21,7 +21,9 @@ AXES = ("north", "east", "down")
 COLOURS = {"/wind/estimate": "tab:blue", "/wind/smoothed": "tab:orange", "/wind/reference": "tab:green"}
 
 
-def _save(fig, path):
+def save_figure(fig, path) -> None:
+    """Save ``fig`` as a PNG at ``path`` atomically (a temporary beside it, renamed); one-line error if the
+    folder is missing."""
     path = Path(path)
     if not path.parent.is_dir():
         raise FactorwindError(f"{path}: cannot write the plot: folder {path.parent} does not exist")
@@ -65,4 +67,4 @@ def plot_wind(path, series: dict, truth=None, power=None, title=None):
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(title or "wind estimate (bands: ±2σ)")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)

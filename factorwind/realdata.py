@@ -29,7 +29,7 @@ def blackbird_check(data=DEFAULT_DATA, methods=("online", "smooth")) -> dict:
         raise FactorwindError(f"{data}: Blackbird data not found (expected train/, val/, test/ folders)")
     train, _ = read_blackbird(data / "train")
     cal, report = calibrate([train], still_air=True)
-    cfg = EstimatorConfig(sources=("drag",), **cal.config_changes())
+    cfg = EstimatorConfig(sources=("drag",)).with_settings(cal.config_changes())
     out = {"calibration_report": report.format(), "splits": {}}
     for split in ("val", "test"):
         flight, _ = read_blackbird(data / split)

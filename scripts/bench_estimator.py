@@ -52,8 +52,8 @@ def _run_case(path, cal_path, method, sources, queue):
 
     flight = read_flight(path, required=("/imu", "/pose", "/esc", "/wind/truth"))
     cal = load_calibration(cal_path) if cal_path else None
-    cfg = EstimatorConfig(sources=sources, noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise")),
-                          **(cal.config_changes() if cal else {}))
+    cfg = EstimatorConfig(sources=sources, noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise")))
+    cfg = cfg.with_settings(cal.config_changes() if cal else {})
     base = _peak_rss_mb()
     if method == "stream":
         queue.put(_run_stream(flight, cfg, cal, base))
@@ -63,7 +63,7 @@ def _run_case(path, cal_path, method, sources, queue):
     wall = time.perf_counter() - tic
     m = metrics(s.t, s.wind, s.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5.0)
     up = s.update_seconds
-    queue.put(dict(m, rtf=s.summary["real_time_factor"], wall=wall, flight_seconds=s.summary["flight_seconds"],
+    queue.put(dict(m, rtf=s.summary.real_time_factor, wall=wall, flight_seconds=s.summary.flight_seconds,
                    median_ms=float(np.median(up) * 1e3) if up is not None else None,
                    p99_ms=float(np.percentile(up, 99) * 1e3) if up is not None else None,
                    rss_mb=_peak_rss_mb(), base_mb=base))

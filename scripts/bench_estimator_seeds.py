@@ -49,8 +49,8 @@ def _run(job):
 
     flight = simulate("paper-validation", seed=seed, mismatch=Mismatch(fm_drift=fm_drift)).flight()
     cal = load_calibration(cal_path)
-    cfg = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise")),
-                          **cal.config_changes())
+    cfg = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))).with_settings(
+        cal.config_changes())
     out = {"seed": seed}
     for method in ("online", "smooth"):
         s = estimate(flight, method=method, config=cfg, calibration=cal)

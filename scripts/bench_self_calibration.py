@@ -53,18 +53,18 @@ from factorwind.vehicle import bundled_vehicle_path, vehicle_from_toml
 
 # drag self-calibration keeps the default split (horizontal from drag): with an unknown figure of
 # merit the power factors' horizontal information is biased and drags the drag scale along
-SELF_CAL = dict(drag_sigma_rel=0.03)
+SELF_CAL = {"drag.sigma_rel": 0.03}
 # unknown gains: a wide prior, and power informs the horizontal too (the drag scale is free)
-GAINS = dict(power_gain_sigma=0.2, power_horizontal=True)
+GAINS = {"calibration.power_gain_sigma": 0.2, "power.horizontal": True}
 # the joint solve wants a narrow ESC low-pass for its free gains: their bias grows with the bandwidth the
 # rotor-speed noise passes (true vehicle, ideal, 150 s legs: common gain -0.8 / -1.2 / -1.7 % at 1 / 2 / 4 Hz)
-JOINT = dict(hold_power_gains=False, esc_cutoff=1.0)
+JOINT = {"calibration.hold_power_gains": False, "power.esc_cutoff": 1.0}
 # the calibration states walk as the simulated coefficients do: the estimator's defaults (a 3 %, 60 s figure-of-
 # merit drift per rotor: 6e-3/√s each, 2.5e-3/√s for their mean) with the default mismatch; with --ideal the
 # coefficients are constant over the flight, and the walks are what keeps the chains well conditioned
-DRIFT_WALKS = dict(power_gain_walk=6e-3, power_gain_common_walk=2.5e-3)
-CONSTANT_WALKS = dict(power_gain_walk=2e-4, power_gain_common_walk=3e-5, drag_scale_walk=1e-4,
-                      drag_quadratic_walk=1e-5)
+DRIFT_WALKS = {"calibration.power_gain_walk": 6e-3, "calibration.power_gain_common_walk": 2.5e-3}
+CONSTANT_WALKS = {"calibration.power_gain_walk": 2e-4, "calibration.power_gain_common_walk": 3e-5,
+                  "calibration.drag_scale_walk": 1e-4, "calibration.drag_quadratic_walk": 1e-5}
 ROWS = ("true vehicle", "calibrated (truth)", "file", "self-cal drag", "self-cal joint", "self-cal 2-pass")
 
 
@@ -87,25 +87,25 @@ def run_seed(seed: int, duration: float, ideal: bool, cal) -> list[tuple]:
         simulate("calibration-legs", vehicle=truth, seed=seed, duration=duration, mismatch=mismatch).write(path)
         flight = read_flight(path)
     noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
-    gains = SELF_CAL | GAINS | walks | dict(self_calibration=("force_bias", "drag", "power_gain"))
+    gains = SELF_CAL | GAINS | walks | {"calibration.states": ("force_bias", "drag", "power_gain")}
     rows = {
         "true vehicle": dict(vehicle=truth, cfg={}),
         "calibrated (truth)": dict(vehicle=file, calibration=cal, cfg=cal.config_changes()),
         "file": dict(vehicle=file, cfg={}),
-        "self-cal drag": dict(vehicle=file, cfg=SELF_CAL | dict(self_calibration=("force_bias", "drag"))),
+        "self-cal drag": dict(vehicle=file, cfg=SELF_CAL | {"calibration.states": ("force_bias", "drag")}),
         "self-cal joint": dict(vehicle=file, cfg=gains | JOINT),
         "self-cal 2-pass": dict(vehicle=file, cfg=gains),
     }
     for name, kw in rows.items():
-        cfg = EstimatorConfig(noise=noise, **kw.pop("cfg"))
+        cfg = EstimatorConfig(noise=noise).with_settings(kw.pop("cfg"))
         s = estimate(flight, method="smooth", config=cfg, **kw)
         m = metrics(s.t, s.wind, s.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5)
         h, v = float(np.hypot(*m["rmse"][:2])), float(m["rmse"][2])
-        c = s.summary.get("calibration", {})
+        c = s.summary.calibration
         drag = c.get("drag_scale")
-        drag_s = ", ".join(f"{drag['value'][i]:.3f}±{drag['sigma'][i]:.3f}" for i in (0, 1)) if drag else "-"
+        drag_s = ", ".join(f"{drag.value[i]:.3f}±{drag.sigma[i]:.3f}" for i in (0, 1)) if drag else "-"
         gain = c.get("power_gain")
-        gain_s = f"{np.mean(gain['value']):.4f} (σ {np.mean(gain['sigma']):.3f})" if gain else "-"
+        gain_s = f"{np.mean(gain.value):.4f} (σ {np.mean(gain.sigma):.3f})" if gain else "-"
         cov = "/".join(f"{x:.2f}" for x in m["coverage_2sigma"])
         out.append((name, h, v, cov, drag_s, gain_s))
     return out

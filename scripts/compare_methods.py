@@ -66,20 +66,20 @@ def run_methods(flight, calibration, skip: float, log=print) -> list[Row]:
     noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
     rows = []
     for sources in GRAPH_SOURCES:
-        config = EstimatorConfig(sources=sources, noise=noise, **calibration.config_changes())
+        config = EstimatorConfig(sources=sources, noise=noise).with_settings(calibration.config_changes())
         for method in METHODS:
             s = estimate(flight, method=method, config=config, calibration=calibration)
             m = metrics(s.t, s.wind, s.covariance, truth.t, truth.wind, skip=skip)
-            rows.append(Row(graph_label(method, sources), True, False, m, s.summary["real_time_factor"]))
+            rows.append(Row(graph_label(method, sources), True, False, m, s.summary.real_time_factor))
             log(f"  {rows[-1].label}: {_brief(rows[-1])}")
     for method in BASELINES:
         s = run_baseline(flight, method, calibration=calibration)
-        horizontal_only = s.summary["horizontal_only"]
+        horizontal_only = s.summary.horizontal_only
         wind = s.wind.copy()
         if horizontal_only:
             wind[:, 2] = 0.0  # not estimated: scored on N, E only (metrics needs finite rows)
         m = metrics(s.t, wind, s.covariance, truth.t, truth.wind, skip=skip)
-        rows.append(Row(method, False, horizontal_only, m, s.summary["real_time_factor"]))
+        rows.append(Row(method, False, horizontal_only, m, s.summary.real_time_factor))
         log(f"  {method}: {_brief(rows[-1])}")
     return rows
 

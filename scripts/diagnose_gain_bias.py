@@ -39,8 +39,9 @@ from factorwind.sim.sensors import SensorNoise as SimNoise
 
 CUTOFFS = (1.0, 2.0, 4.0)
 # free gains, nearly constant over the flight (the coefficients do not drift here)
-GAINS = dict(self_calibration=("force_bias", "power_gain"), power_gain_sigma=0.2, hold_power_gains=False,
-             power_horizontal=True, power_gain_walk=2e-4, power_gain_common_walk=3e-5)
+GAINS = {"calibration.states": ("force_bias", "power_gain"), "calibration.power_gain_sigma": 0.2,
+         "calibration.hold_power_gains": False, "power.horizontal": True, "calibration.power_gain_walk": 2e-4,
+         "calibration.power_gain_common_walk": 3e-5}
 
 
 def variants() -> dict[str, SimNoise]:
@@ -62,8 +63,7 @@ def fit_at_truth(flight, vehicle, cfg) -> float:
     for k, block in enumerate(inputs.power):
         if block is None:
             continue
-        block.horizontal = True
-        p, _, state = power_model(block, truth[k])
+        p, _, state = power_model(replace(block, horizontal=True), truth[k])
         ok = state == NORMAL
         w = 1.0 / block.sigma[ok] ** 2
         num += float(np.sum(w * block.p_meas[ok] * p[ok]))
@@ -86,10 +86,10 @@ def main() -> None:
             flight = read_flight(path)
             noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
             for cutoff in CUTOFFS:
-                cfg = EstimatorConfig(noise=noise, esc_cutoff=cutoff, **GAINS)
+                cfg = EstimatorConfig(noise=noise).with_settings(GAINS | {"power.esc_cutoff": cutoff})
                 s = estimate(flight, method="smooth", vehicle=vehicle, config=cfg)
                 m = metrics(s.t, s.wind, s.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5)
-                gain = float(np.mean(s.summary["calibration"]["power_gain"]["value"]))
+                gain = float(np.mean(s.summary.calibration["power_gain"].value))
                 print(f"{name:18} {cutoff:9.0f} Hz {gain:11.4f} {fit_at_truth(flight, vehicle, cfg):12.4f} "
                       f"{m['rmse'][2]:13.3f}", flush=True)
 

@@ -379,7 +379,7 @@ def fig11(out: Path, options: argparse.Namespace) -> list[Path]:
     else:
         flight = simulate("paper-validation", seed=options.validation_seed).flight()
     noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
-    config = EstimatorConfig(noise=noise, **cal.config_changes())
+    config = EstimatorConfig(noise=noise).with_settings(cal.config_changes())
     graph = [estimate(flight, method=m, config=config, calibration=cal) for m in METHODS]
     baselines = [run_baseline(flight, m, calibration=cal) for m in BASELINES]
     truth = flight.wind_truth
@@ -392,7 +392,7 @@ def fig11(out: Path, options: argparse.Namespace) -> list[Path]:
                 label = f"graph {series.method}" if column == 0 else series.method
                 (line,) = ax.plot(series.t, series.wind[:, i], lw=0.9, label=label)
                 sigma = np.sqrt(np.clip(series.covariance[:, i, i], 0.0, None))
-                if i < 2 or not series.summary.get("horizontal_only"):
+                if i < 2 or not series.summary.horizontal_only:
                     ax.fill_between(
                         series.t,
                         series.wind[:, i] - 2 * sigma,

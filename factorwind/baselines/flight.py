@@ -39,7 +39,7 @@ centre (s, the flight's clock).  Wind NED, m/s.  Methods (:data:`BASELINES`):
 
 Only ``px4-ekf`` has a covariance; the others report NaN covariance (``factorwind.evaluation``
 skips NEES and coverage for rows without a finite covariance).  Methods that do not estimate
-the vertical say so in ``summary["horizontal_only"]``.
+the vertical say so in ``summary.horizontal_only``.
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ from factorwind.calibration.fit import BIN
 from factorwind.errors import EstimationError
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.measurements import build_inputs
-from factorwind.estimation.run import WindSeries
+from factorwind.estimation.series import WindSeries
+from factorwind.estimation.summary import RunSummary
 from factorwind.signals.interpolation import gap_mask, pose_at
 from factorwind.signals.rotor_acceleration import lowpass
 from factorwind.signals.wrench import thrust_and_speed_sum
@@ -81,6 +82,18 @@ _SOURCES = {  # what build_inputs prepares for each method
 _HORIZONTAL_ONLY = ("drag-linear", "px4-ekf")
 _NEWTON_ITERATIONS = 20
 _NEWTON_TOL = 1e-6  # m/s
+
+
+@dataclass
+class BaselineSummary(RunSummary):
+    """A baseline's summary: the window (s) and stride (s) it ran with; per method, the windows the power
+    NLS solved, or the samples PX4's filter fused and rejected."""
+
+    window_seconds: float = 0.0
+    stride_seconds: float = 0.0
+    windows_solved: int | None = None
+    fused: int | None = None
+    rejected: int | None = None
 
 
 @dataclass
@@ -120,8 +133,7 @@ def run_baseline(
     cfg = EstimatorConfig(
         sources=_SOURCES[method],
         state_rate=1.0 / INTERVAL,
-        drag_model=_DRAG.get(method, "linear"),
-    )
+    ).with_(drag={"model": _DRAG.get(method, "linear")})
     inputs = build_inputs(flight, vehicle, cfg, causal=False, calibration=calibration)
     thrust_t = flight.esc.t if flight.esc is not None else flight.collective_thrust.t
     in_span = (thrust_t >= inputs.t_start[0]) & (thrust_t <= inputs.t_end[-1])
@@ -132,9 +144,9 @@ def run_baseline(
         )
     prepare = time.perf_counter() - tic
     tic = time.perf_counter()
-    summary: dict = {}
+    counts: dict = {}
     if method == "px4-ekf":
-        t, wind, cov = _px4(flight, vehicle, calibration, times, window, stride, summary)
+        t, wind, cov = _px4(flight, vehicle, calibration, times, window, stride, counts)
     else:
         drag_wind = None
         if method in _DRAG:
@@ -145,7 +157,7 @@ def run_baseline(
                 horizontal = _at(times, inputs.t_mid, drag_wind[:, :2])
             result = _power(flight, vehicle, cfg, inputs, in_span, window, stride, horizontal)
             t, wind = result.times, result.wind
-            summary["windows_solved"] = int(np.sum(np.isfinite(wind[:, 2])))
+            counts["windows_solved"] = int(np.sum(np.isfinite(wind[:, 2])))
         else:
             t = _grid(times, window, stride)
             wind = _window_mean(inputs.t_mid, drag_wind, t - 0.5 * window, window)
@@ -154,20 +166,8 @@ def run_baseline(
         wind[:, 2] = np.nan
     solve = time.perf_counter() - tic
     duration = float(times[-1] - times[0])
-    summary.update(
-        {
-            "method": method,
-            "baseline": True,
-            "horizontal_only": method in _HORIZONTAL_ONLY,
-            "window_seconds": window,
-            "stride_seconds": stride,
-            "states": len(t),
-            "flight_seconds": duration,
-            "prepare_seconds": prepare,
-            "solve_seconds": solve,
-            "real_time_factor": duration / max(prepare + solve, 1e-9),
-        }
-    )
+    summary = BaselineSummary(method, len(t), duration, prepare, solve, horizontal_only=method in _HORIZONTAL_ONLY,
+                              window_seconds=window, stride_seconds=stride, **counts)
     return BaselineSeries(method, t, wind, cov, summary=summary)
 
 
@@ -292,7 +292,7 @@ def _power(flight, vehicle, cfg, inputs, in_span, window, stride, horizontal):
     """The windowed power NLS on the ESC samples inside the pose data."""
     esc = flight.esc
     t = esc.t
-    speed = lowpass(t, esc.rotor_speed, causal=False, cutoff_hz=cfg.esc_cutoff)[in_span]
+    speed = lowpass(t, esc.rotor_speed, causal=False, cutoff_hz=cfg.power.esc_cutoff)[in_span]
     p_a = inputs.p_meas[in_span]
     imu = flight.imu
     pose = pose_at(
@@ -304,7 +304,7 @@ def _power(flight, vehicle, cfg, inputs, in_span, window, stride, horizontal):
     fs = 1.0 / np.median(np.diff(t))
     usable = (
         (pose.valid & gap_mask(t, t[in_span], max_gap=5.0 / fs))[:, None]
-        & (np.abs(speed) >= cfg.min_rotor_speed)
+        & (np.abs(speed) >= cfg.power.min_rotor_speed)
         & np.isfinite(p_a)
     )
     v_h = np.where(usable, hover_induced_velocity(vehicle.diameters, vehicle.c_t, speed), 0.0)
@@ -325,7 +325,7 @@ def _power(flight, vehicle, cfg, inputs, in_span, window, stride, horizontal):
     )
 
 
-def _px4(flight, vehicle, calibration, times, window, stride, summary):
+def _px4(flight, vehicle, calibration, times, window, stride, counts):
     """PX4's drag fusion at the IMU rate, sampled at the window centres."""
     imu = flight.imu
     sel = (imu.t >= times[0]) & (imu.t <= times[-1])
@@ -352,6 +352,6 @@ def _px4(flight, vehicle, calibration, times, window, stride, summary):
     cov = np.full((len(centres), 3, 3), np.nan)
     seen = i >= 0
     wind[seen], cov[seen] = result.wind[i[seen]], result.covariance[i[seen]]
-    summary["fused"] = int(result.fused.sum())
-    summary["rejected"] = int(np.sum(np.isfinite(result.innovation) & ~result.fused))
+    counts["fused"] = int(result.fused.sum())
+    counts["rejected"] = int(np.sum(np.isfinite(result.innovation) & ~result.fused))
     return centres, wind, cov

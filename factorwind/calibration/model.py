@@ -80,14 +80,15 @@ class Calibration:
         return replace(vehicle, rotors=tuple(rotors), drag=drag)
 
     def config_changes(self) -> dict:
-        """Estimator settings implied by the fit: the noise floors from the residual σ."""
+        """Estimator settings implied by the fit, by dotted name (``EstimatorConfig.with_settings``): the noise
+        floors from the residual σ."""
         out = {}
         if self.drag_sigma is not None:
-            out["drag_sigma"] = tuple(float(s) for s in self.drag_sigma)
-            out["drag_sigma_rel"] = 0.0
+            out["drag.sigma"] = tuple(float(s) for s in self.drag_sigma)
+            out["drag.sigma_rel"] = 0.0
         if self.power_sigma is not None:
-            out["power_sigma_abs"] = float(np.median(self.power_sigma))
-            out["power_sigma_rel"] = 0.0
+            out["power.sigma_abs"] = float(np.median(self.power_sigma))
+            out["power.sigma_rel"] = 0.0
         return out
 
     # ------------------------------------------------------------------ file

@@ -47,8 +47,9 @@ def add_arguments(p):
                         "the process keeps its density, so steps are followed more slowly)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
                    help="any other estimator setting (factorwind.estimation.EstimatorConfig, docs/estimator.md), "
-                        "repeatable: numbers, true/false, none, or comma-separated numbers for a tuple; e.g. "
-                        "--set power_gain_sigma=0.2 for a figure of merit nobody measured")
+                        "repeatable, by group.name: numbers, true/false, none, or comma-separated numbers for a "
+                        "tuple; e.g. --set calibration.power_gain_sigma=0.2 for a figure of merit nobody measured "
+                        "(every setting with its unit and range: docs/estimator.md)")
     p.add_argument("--csv", help="also write the estimates as CSV")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
@@ -62,9 +63,9 @@ def config_from_args(args, flight, calibration=None):
     if args.state_rate is not None:
         changes["state_rate"] = args.state_rate
     if args.lag is not None:
-        changes["lag"] = args.lag
+        changes["solver.lag"] = args.lag
     if args.drag_model is not None:
-        changes["drag_model"] = args.drag_model
+        changes["drag.model"] = args.drag_model
     if args.wind_walk is not None:
         parts = args.wind_walk.split(",")
         try:
@@ -73,44 +74,63 @@ def config_from_args(args, flight, calibration=None):
             values = []
         if len(values) not in (1, 2) or len(parts) != len(values):
             raise FactorwindError(f"--wind-walk: expected QH or QH,QV in m/s per sqrt(s), got {args.wind_walk!r}")
-        changes["q_horizontal"] = values[0]
+        changes["wind.q_horizontal"] = values[0]
         if len(values) == 2:
-            changes["q_vertical"] = values[1]
+            changes["wind.q_vertical"] = values[1]
     if args.no_huber:
-        changes["huber_k"] = None
-        changes["process_huber_k"] = None
+        changes["power.huber_k"] = None
+        changes["wind.huber_k"] = None
     if args.self_calibration is not None:
+        from factorwind.estimation.config import SELF_CALIBRATION
+
         value = args.self_calibration.strip()
-        changes["self_calibration"] = () if value == "none" else tuple(
-            s.strip() for s in value.split(",") if s.strip())
+        states = () if value == "none" else tuple(s.strip() for s in value.split(",") if s.strip())
+        bad = [s for s in states if s not in SELF_CALIBRATION]
+        if bad:
+            raise FactorwindError(f"--self-calibration: expected some of {', '.join(SELF_CALIBRATION)} or none, "
+                                  f"got {', '.join(bad)}")
+        changes["calibration.states"] = states
     for item in args.settings:
         name, value = parse_setting(item)
         changes[name] = value
-    return EstimatorConfig(**changes)
+    return EstimatorConfig().with_settings(changes)
 
 
 # settings with their own option (or none that a number can give)
-_OWN_OPTION = {"sources": "--sources", "self_calibration": "--self-calibration", "drag_model": "--drag-model",
+_OWN_OPTION = {"sources": "--sources", "calibration.states": "--self-calibration", "drag.model": "--drag-model",
                "noise": "(the flight's sensor_noise metadata)"}
 
 
-def parse_setting(item: str):
-    """``NAME=VALUE`` → (name, value) typed like EstimatorConfig's default for NAME; one-line errors."""
-    from dataclasses import MISSING, fields
+def _setting_field(name: str):
+    """The dataclass field of a dotted setting name, or None."""
+    from dataclasses import fields
 
-    from factorwind.estimation import EstimatorConfig
+    from factorwind.estimation.config import GROUPS, EstimatorConfig
+
+    group, dot, field_name = name.partition(".")
+    owner = GROUPS.get(group) if dot else EstimatorConfig
+    if owner is None:
+        return None
+    return next((f for f in fields(owner) if f.name == (field_name if dot else name) and "check" in f.metadata),
+                None)
+
+
+def parse_setting(item: str):
+    """``NAME=VALUE`` → (dotted name, value) typed like the setting's default; one-line errors."""
+    from factorwind.estimation.config import FORMER_NAMES
 
     name, sep, text = item.partition("=")
     name, text = name.strip(), text.strip()
-    known = {f.name: f for f in fields(EstimatorConfig)}
-    if not sep or name not in known:
-        raise FactorwindError(f"--set {item!r}: expected NAME=VALUE with NAME one of the EstimatorConfig settings "
-                              f"(e.g. power_gain_sigma, esc_cutoff; docs/estimator.md)")
+    if name in FORMER_NAMES:
+        raise FactorwindError(f"--set {name}: the settings are grouped now; use --set {FORMER_NAMES[name]}=...")
+    f = _setting_field(name) if sep else None
+    if f is None:
+        raise FactorwindError(f"--set {item!r}: expected NAME=VALUE with NAME a setting such as power.esc_cutoff or "
+                              "calibration.power_gain_sigma (the table in docs/estimator.md)")
     if name in _OWN_OPTION:
         raise FactorwindError(f"--set {name}: use {_OWN_OPTION[name]}")
-    f = known[name]
-    default = f.default if f.default is not MISSING else f.default_factory()
-    optional = "None" in str(f.type)
+    default = f.default
+    optional = f.metadata["check"].optional
     try:
         if optional and text.lower() == "none":
             return name, None
@@ -144,40 +164,11 @@ def load(args, required):
     return flight, vehicle
 
 
-def summary_lines(series) -> list[str]:
-    s = series.summary
-    lines = [f"{series.method}: {s['states']} wind states over {s['flight_seconds']:.1f} s, "
-             f"compute {s['prepare_seconds'] + s['solve_seconds']:.2f} s "
-             f"(real-time factor {s['real_time_factor']:.0f}x)"]
-    if "latency_seconds" in s:
-        lines.append(f"  stamps: the time each state stands for; an estimate exists {s['latency_seconds']:.2f} s "
-                     "after its stamp (plus compute)")
-    if "power_samples" in s:
-        lines.append(f"  power: {s['power_used']} rotor samples used, {s['power_vortex_ring']} in the vortex ring "
-                     f"state and {s['power_windmill']} windmilling (excluded), {s['power_invalid']} invalid")
-    if "drag_samples" in s:
-        lines.append(f"  drag: {s['drag_samples']} IMU samples in {s['drag_intervals']} intervals")
-    if s.get("calibration"):
-        lines.append("  self-calibration, last epoch (? = not determined by the data: σ above half its prior σ):")
-    for name, c in s.get("calibration", {}).items():
-        values = ", ".join(("pinned" if p == 0 else f"{v:.3g}±{e:.2g}" + ("" if d else "?")) for v, e, d, p in
-                           zip(c["value"], c["sigma"], c["determined"], c["prior_sigma"], strict=True))
-        lines.append(f"    {name}: {values}  ({c['unit']})")
-    if "gain_pass" in s:
-        cutoff = s["gain_pass"]["esc_cutoff"]
-        lines.append(f"    (power gains from a whole-flight pass at an ESC low-pass of {cutoff:g} Hz, "
-                     "held there in the final smoothing)")
-    for note in s.get("notes", []):
-        lines.append(f"  note: {note}")
-    if s.get("factor_failures"):
-        lines.append(f"  warning: {s['factor_failures']} factor evaluations failed and were zeroed")
-    return lines
-
-
 def run(args):
     from factorwind.baselines.flight import BASELINES, TOPIC_PREFIX, check_baseline, run_baseline
     from factorwind.estimation import METHODS, estimate
     from factorwind.estimation.output import write_csv, write_estimates
+    from factorwind.estimation.summary import report_lines
     from factorwind.flightlog import TOPICS
 
     methods = [m.strip() for m in args.method.split(",") if m.strip()]
@@ -221,7 +212,7 @@ def run(args):
         write_csv(args.csv, series)
     if not args.quiet:
         for s in series:
-            for line in summary_lines(s):
+            for line in report_lines(s.summary):
                 print(line, file=sys.stderr)
         print(f"wrote {args.output}" + (f" and {args.csv}" if args.csv else ""), file=sys.stderr)
     return 0

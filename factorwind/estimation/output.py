@@ -7,6 +7,7 @@ import json
 import os
 from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -14,18 +15,22 @@ from factorwind import __version__
 from factorwind.errors import FactorwindError
 from factorwind.flightlog import FlightWriter
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
-def _jsonable(summary: dict) -> dict:
-    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in summary.items()}
+    from factorwind.estimation.config import EstimatorConfig
+    from factorwind.estimation.series import WindSeries
+    from factorwind.flightlog.flight import Flight
 
 
-def write_estimates(path, series_list, flight, config=None) -> None:
+def write_estimates(path: str | Path, series_list: Sequence[WindSeries], flight: Flight,
+                    config: EstimatorConfig | None = None) -> None:
     """One MCAP with a topic per series, the vehicle attachment and the run's metadata."""
-    meta = {
+    meta: dict[str, object] = {
         "generator": f"factorwind {__version__} estimate",
         "source_flight": str(flight.path),
         "methods": json.dumps([s.method for s in series_list]),
-        "summary": json.dumps({s.method: _jsonable(s.summary) for s in series_list}),
+        "summary": json.dumps({s.method: s.summary.to_dict() for s in series_list}),
     }
     if config is not None:
         meta["config"] = json.dumps(asdict(config))
@@ -36,7 +41,7 @@ def write_estimates(path, series_list, flight, config=None) -> None:
     with FlightWriter(path, vehicle_toml=getattr(flight, "vehicle_toml", None), metadata=meta) as w:
         for s in series_list:
             wind = s.wind.copy()
-            if s.summary.get("horizontal_only"):
+            if s.summary.horizontal_only:
                 wind[:, 2] = np.where(np.isfinite(wind[:, 2]), wind[:, 2], 0.0)  # documented: vertical 0
             keep = np.all(np.isfinite(wind), axis=1)
             cov = s.covariance.reshape(len(s.t), -1)
@@ -50,7 +55,7 @@ def write_estimates(path, series_list, flight, config=None) -> None:
             w.write_topic(s.topic, t_ns, **fields)
 
 
-def write_csv(path, series_list) -> None:
+def write_csv(path: str | Path, series_list: Sequence[WindSeries]) -> None:
     """CSV: topic, t (s since the flight's start), wind N/E/D (m/s), σ N/E/D, covariance (9, row-major)."""
     path = Path(path)
     if not path.parent.is_dir():

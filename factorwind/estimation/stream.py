@@ -23,25 +23,26 @@ seen only within the window.  Times are seconds on any common clock.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from gtsam.symbol_shorthand import W
 
 from factorwind.errors import EstimationError
 from factorwind.estimation.config import EstimatorConfig
+from factorwind.estimation.consider import add_considers
+from factorwind.estimation.drag_models import DRAG_MODELS
+from factorwind.estimation.graph import Chains, GraphBuilder
 from factorwind.estimation.measurements import build_inputs, power_filter_delay
-from factorwind.estimation.run import (
-    WindSeries,
-    _Builder,
-    _consider_force_bias,
-    _consider_thrust,
-    _consider_vertical,
-    graph_error,
-    new_fixed_lag_smoother,
-    online_step,
-)
+from factorwind.estimation.online import new_fixed_lag_smoother, online_step
+from factorwind.estimation.solver_errors import graph_error
+from factorwind.estimation.symbols import WIND, Chain
 from factorwind.flightlog.flight import Esc, Flight, Imu, Pose
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from factorwind.calibration.model import Calibration
+    from factorwind.vehicle import Vehicle
 
 
 class Estimate(NamedTuple):
@@ -68,10 +69,13 @@ class OnlineEstimator:
     ``estimate`` does); ``history`` (s): the window each interval is built from.
     """
 
-    def __init__(self, vehicle, config: EstimatorConfig | None = None, calibration=None, *, history: float = 1.5):
+    def __init__(self, vehicle: Vehicle, config: EstimatorConfig | None = None,
+                 calibration: Calibration | None = None, *, history: float = 1.5) -> None:
         cfg = config or EstimatorConfig()
-        if cfg.drag_model == "rbf":
-            raise EstimationError("OnlineEstimator: drag model 'rbf' is not supported online; use linear or px4")
+        if not DRAG_MODELS[cfg.drag.model].online:
+            online = [name for name, m in DRAG_MODELS.items() if m.online]
+            raise EstimationError(f"OnlineEstimator: drag model {cfg.drag.model!r} is not supported online; use "
+                                  f"{' or '.join(online)}")
         if not history >= 1.0:
             raise EstimationError(f"OnlineEstimator: history: expected at least 1 s, got {history!r}")
         self.vehicle = calibration.apply(vehicle) if calibration is not None else vehicle
@@ -79,12 +83,10 @@ class OnlineEstimator:
         self.dt = 1.0 / cfg.state_rate
         self.n_rotors = self.vehicle.n_rotors
         self._power, self._drag = "power" in cfg.sources, "drag" in cfg.sources
-        self._chains = ("force_bias" in cfg.self_calibration and self._drag and cfg.drag_model == "linear",
-                        "power_gain" in cfg.self_calibration and self._power,
-                        "drag" in cfg.self_calibration and self._drag and cfg.drag_model == "linear")
+        self._chains = Chains.for_config(cfg, has_power=self._power, has_drag=self._drag)
         self._buf: dict[str, dict[str, np.ndarray]] = {}
-        self._smoother = new_fixed_lag_smoother(cfg)
-        self._latest: dict[int, np.ndarray] = {}
+        self._smoother = new_fixed_lag_smoother(cfg.solver)
+        self._latest: dict[Chain, np.ndarray] = {}
         self._t0: float | None = None
         self._k = 0
         self._undelivered: list[Estimate] = []
@@ -92,15 +94,16 @@ class OnlineEstimator:
 
     # -- input -------------------------------------------------------------------------------------
 
-    def add_imu(self, t, accel, gyro) -> None:
+    def add_imu(self, t: ArrayLike, accel: ArrayLike, gyro: ArrayLike) -> None:
         """IMU samples: ``t`` (N,) s, ``accel`` (N, 3) m/s² specific force and ``gyro`` (N, 3) rad/s, body FRD."""
         self._add("imu", t, accel=accel, gyro=gyro)
 
-    def add_esc(self, t, rotor_speed, current) -> None:
+    def add_esc(self, t: ArrayLike, rotor_speed: ArrayLike, current: ArrayLike) -> None:
         """ESC samples: ``t`` (N,) s, ``rotor_speed`` (N, n) rad/s, ``current`` (N, n) A, the vehicle's rotor order."""
         self._add("esc", t, rotor_speed=rotor_speed, current=current)
 
-    def add_pose(self, t, position, velocity, orientation, angular_velocity=None) -> None:
+    def add_pose(self, t: ArrayLike, position: ArrayLike, velocity: ArrayLike, orientation: ArrayLike,
+                 angular_velocity: ArrayLike | None = None) -> None:
         """Pose samples: ``t`` (N,) s, ``position`` and ``velocity`` (N, 3) NED m, m/s, ``orientation`` (N, 4)
         quaternion [w, x, y, z] body → NED, optionally ``angular_velocity`` (N, 3) body rad/s (else the
         gyro's is used); give it always or never."""
@@ -157,7 +160,7 @@ class OnlineEstimator:
 
     def _power_delay(self, period: float) -> float:
         fs = 1.0 / period if period > 0 else np.inf
-        return power_filter_delay(self.cfg.esc_cutoff, fs) if self._power else 0.0
+        return power_filter_delay(self.cfg.power.esc_cutoff, fs) if self._power else 0.0
 
     @property
     def latency(self) -> float:
@@ -219,17 +222,12 @@ class OnlineEstimator:
         window = self._window(start - self.history)
         inputs = build_inputs(window, self.vehicle, cfg, causal=True, calibration=self.calibration,
                               grid=(start, 1))
-        builder = _Builder(inputs, cfg, self.vehicle, k0=k, t0=self._t0, chains=self._chains)
+        builder = GraphBuilder(inputs, cfg, self.vehicle, k0=k, t0=self._t0, chains=self._chains)
         est, _ = online_step(self._smoother, builder, 0, self._latest)
-        series = WindSeries("online", inputs.t_mid, est.atVector(W(k))[None, :],
-                            self._smoother.marginalCovariance(W(k))[None, :, :])
-        if not self._chains[0]:
-            _consider_force_bias(series, inputs, cfg, self.vehicle)
-        if self._power:
-            _consider_vertical(series, inputs, cfg, self.vehicle)
-        else:
-            _consider_thrust(series, inputs, cfg, self.vehicle)
-        self.latest = Estimate(float(series.t[0]), series.wind[0].copy(), series.covariance[0].copy())
+        wind = est.atVector(WIND.key(k))[None, :]
+        cov, _ = add_considers(wind, self._smoother.marginalCovariance(WIND.key(k))[None, :, :], inputs, cfg,
+                               self.vehicle, force_bias_estimated=self._chains.force_bias)
+        self.latest = Estimate(float(inputs.t_mid[0]), wind[0].copy(), cov[0].copy())
         return self.latest
 
     def _trim(self, since: float) -> None:

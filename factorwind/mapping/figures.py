@@ -5,7 +5,7 @@ estimates, top layer first, north up, east right, arrows (east, north), colour t
 horizontal σ sqrt(σ_N² + σ_E²).  ``PREFIX_vertical.png`` (3-D maps): the
 north–height slice through the east column holding the most estimates,
 arrows (north, up), colour σ_D.  Cells that hold estimates are marked by
-dots.  Saved atomically by :func:`factorwind.plots._save`.
+dots.  Saved atomically by :func:`factorwind.plots.save_figure`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from factorwind.mapping.build import WindMap
-from factorwind.plots import _save, plt
+from factorwind.plots import plt, save_figure
 
 MAX_PANELS = 4
 
@@ -66,7 +66,7 @@ def write_plots(prefix: str, wmap: WindMap, time_bin: int = 0) -> list[str]:
     fig.suptitle("wind map: mean (arrows) over its σ (colour); dots: cells with estimates")
     fig.tight_layout()
     paths = [f"{prefix}_horizontal.png"]
-    _save(fig, paths[0])
+    save_figure(fig, paths[0])
     if g.ndim == 3:
         j = int(np.argmax(counts.sum(axis=(0, 2))))
         fig, ax = plt.subplots(figsize=(9, 4.5))
@@ -87,5 +87,5 @@ def write_plots(prefix: str, wmap: WindMap, time_bin: int = 0) -> list[str]:
         ax.set_title(f"vertical slice at east {y[j]:g} m: arrows (north, up)")
         fig.tight_layout()
         paths.append(f"{prefix}_vertical.png")
-        _save(fig, paths[1])
+        save_figure(fig, paths[1])
     return paths

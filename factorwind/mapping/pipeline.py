@@ -24,7 +24,7 @@ import numpy as np
 
 from factorwind.mapping.build import MapConfig, WindMap, build_map
 from factorwind.mapping.evaluate import map_metrics
-from factorwind.mapping.samples import MapSamples, _positions
+from factorwind.mapping.samples import MapSamples, positions_at
 from factorwind.mapping.synthetic import survey_mean_field
 
 VEHICLE = "generic-quad-x"
@@ -86,12 +86,13 @@ def estimate_survey(
     if flight is None:
         flight = simulate("survey", seed=seed, duration=duration).flight()
     changes = dict(calibration.config_changes()) if calibration is not None else {}
-    config = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise")), **changes)
+    noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
+    config = EstimatorConfig(noise=noise).with_settings(changes)
     series = estimate(flight, method=method, config=config, calibration=calibration)
     truth = flight.wind_truth
     scores = metrics(series.t, series.wind, series.covariance, truth.t, truth.wind, skip=5.0)
     t_ns = flight.t0_ns + np.round(series.t * 1e9).astype(np.int64)
-    keep, position = _positions(f"survey seed {seed}", t_ns, flight.pose)
+    keep, position = positions_at(f"survey seed {seed}", t_ns, flight.pose)
     t = series.t[keep]
     n = len(t)
     flights = np.zeros(n, dtype=np.int64)

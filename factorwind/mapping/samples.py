@@ -105,7 +105,7 @@ def _source_flight(path: Path, named: str | None) -> Path | None:
     return None
 
 
-def _positions(source: str, t_ns: np.ndarray, pose) -> tuple[np.ndarray, np.ndarray]:
+def positions_at(source: str, t_ns: np.ndarray, pose) -> tuple[np.ndarray, np.ndarray]:
     """(keep (N,) bool, position (M, 3)) of estimate times inside the pose's time span."""
     if pose is None or len(pose.t) < 2:
         raise FactorwindError(f"{source}: the flight has fewer than two /pose samples to place the estimates")
@@ -157,7 +157,7 @@ def _load_one(path: Path, pose_flight: Path | None, vehicle, progress: bool) -> 
             pose = read_flight(other, required=("/pose",)).pose
             source = f"{path} (positions from {other})"
     ok = np.all(np.isfinite(wind), axis=1) & np.all(np.isfinite(cov.reshape(len(cov), -1)), axis=1)
-    keep, pos = _positions(source, t_ns[ok], pose)
+    keep, pos = positions_at(source, t_ns[ok], pose)
     if not keep.any():
         raise FactorwindError(f"{source}: no estimate falls within the time span of the flight's /pose")
     return _Track(source, t_ns[ok][keep], pos, wind[ok][keep], cov[ok][keep])

@@ -1,5 +1,7 @@
 """GTSAM factors: residuals against the models, Jacobians against finite differences."""
 
+from dataclasses import replace
+
 import gtsam
 import numpy as np
 import pytest
@@ -9,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from factors import drag, momentum
 from factors.drag_factor import airspeed_factor, linear_drag_factor, px4_drag_factor, px4_drag_residual
 from factors.kinematics import rotor_air_velocity
-from factors.power_factor import PowerBlock, power_factor, power_model, whitened_residual
+from factors.power_factor import FactorHealth, PowerBlock, power_factor, power_model, whitened_residual
 from factors.wind_process import gauss_markov_factor, random_walk_factor, robust_random_walk_factors, wind_prior
 
 RHO = 1.225
@@ -73,7 +75,7 @@ def test_power_factor_in_gtsam_linearises_to_the_analytic_jacobian():
 
 def test_power_gain_jacobian_and_two_key_factor():
     blk, true_wind, *_ = _block(seed=8, n_samples=2)
-    blk.rotor = np.tile(np.arange(6), 2)
+    blk = replace(blk, rotor=np.tile(np.arange(6), 2))
     scale = np.linspace(0.95, 1.05, 6)
     x = true_wind + np.array([0.2, 0.1, -0.1])
     e, H, Hs = whitened_residual(blk, x, scale)
@@ -95,7 +97,7 @@ def test_power_gain_jacobian_and_two_key_factor():
 def test_power_factor_with_rotor_indices_but_no_gain_variable():
     # regression: the compiled kernel once wrote gain columns that did not exist
     blk, true_wind, *_ = _block(seed=9, n_samples=2)
-    blk.rotor = np.tile(np.arange(6), 2)
+    blk = replace(blk, rotor=np.tile(np.arange(6), 2))
     e, H, Hg = whitened_residual(blk, true_wind)
     assert Hg is None and np.all(np.isfinite(e)) and H.shape == (12, 3)
     with pytest.raises(ValueError, match="shorter"):
@@ -128,10 +130,11 @@ def test_vrs_samples_are_excluded_and_huber_is_per_rotor():
 
 def test_power_factor_callback_never_raises():
     blk, *_ = _block(seed=6)
-    f = power_factor(W(0), blk)
+    health = FactorHealth()
+    f = power_factor(W(0), blk, health=health)
     v = gtsam.Values()
     v.insert(W(0), np.array([np.nan, 0.0, 0.0]))
-    assert f.error(v) == 0.0 and blk.failures >= 1
+    assert f.error(v) == 0.0 and health.failures >= 1
 
 
 def test_linear_and_airspeed_drag_factors():

@@ -70,8 +70,8 @@ def test_each_baseline_finds_the_steady_wind(series, method):
     assert np.all(np.isfinite(s.wind[:, :2]))
     assert np.max(np.abs(error[:, :2])) < HORIZONTAL_TOLERANCE[method]
     assert s.topic == TOPIC_PREFIX + method and s.covariance.shape == (len(s.t), 3, 3)
-    assert s.summary["horizontal_only"] == (method in ("drag-linear", "px4-ekf"))
-    assert s.summary["real_time_factor"] > 1.0
+    assert s.summary.horizontal_only == (method in ("drag-linear", "px4-ekf"))
+    assert s.summary.real_time_factor > 1.0
 
 
 def test_vertical_and_covariance_say_what_each_method_estimates(series):

@@ -36,9 +36,9 @@ def calibration(tmp_path_factory):
 def _rmse(flight, **kw):
     """Horizontal and vertical RMSE (m/s) of a smoothed estimate, and the estimate's calibration summary."""
     noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
-    s = estimate(flight, method="smooth", config=EstimatorConfig(noise=noise, **kw.pop("cfg", {})), **kw)
+    s = estimate(flight, method="smooth", config=EstimatorConfig(noise=noise).with_settings(kw.pop("cfg", {})), **kw)
     m = metrics(s.t, s.wind, s.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5)
-    return np.hypot(*m["rmse"][:2]), m["rmse"][2], s.summary.get("calibration", {})
+    return np.hypot(*m["rmse"][:2]), m["rmse"][2], s.summary.calibration
 
 
 @pytest.mark.slow
@@ -81,8 +81,8 @@ def test_self_calibration_without_wind_truth_comes_near_the_truth_calibrated_est
     assert h <= 1.2 * h_ref and v <= 1.2 * v_ref, (h, h_ref, v, v_ref)
     assert h_file > 2 * h_ref and v_file > 10 * v_ref, (h_file, v_file)  # the file alone is far off
     gain, scale = cal["power_gain"], cal["drag_scale"]
-    g, g_sigma = np.array(gain["value"]), np.array(gain["sigma"])
+    g, g_sigma = np.array(gain.value), np.array(gain.sigma)
     assert np.all(np.abs(g - 0.6 / 0.7) < 2 * g_sigma), gain  # covered by its σ ...
     assert abs(np.mean(g) - 0.6 / 0.7) < 0.003, gain  # ... and the mean well inside it
-    d, d_sigma = np.array(scale["value"][:2]), np.array(scale["sigma"][:2])
-    assert np.all(np.abs(d - 1.2) < 2 * d_sigma) and all(scale["determined"][:2]), scale
+    d, d_sigma = np.array(scale.value[:2]), np.array(scale.sigma[:2])
+    assert np.all(np.abs(d - 1.2) < 2 * d_sigma) and all(scale.determined[:2]), scale

@@ -20,29 +20,29 @@ def _hexa(drag_scale):
 
 
 TRUTH, FILE = _hexa(1.2), _hexa(1.0)
-CONFIG = dict(self_calibration=("force_bias", "drag"), drag_sigma_rel=0.03, power_horizontal=True)
+CONFIG = {"calibration.states": ("force_bias", "drag"), "drag.sigma_rel": 0.03, "power.horizontal": True}
 
 
-def _run(tmp_path, scenario, duration, seed, **changes):
+def _run(tmp_path, scenario, duration, seed, **top):
     path = tmp_path / f"{scenario}.mcap"
     simulate(scenario, vehicle=TRUTH, seed=seed, duration=duration, mismatch=Mismatch.none()).write(path)
     flight = read_flight(path)
     noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
-    s = estimate(flight, method="smooth", vehicle=FILE, config=EstimatorConfig(noise=noise, **(CONFIG | changes)))
+    s = estimate(flight, method="smooth", vehicle=FILE, config=EstimatorConfig(noise=noise).with_settings(CONFIG | top))
     m = metrics(s.t, s.wind, s.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5)
-    plain = estimate(flight, method="smooth", vehicle=FILE, config=EstimatorConfig(noise=noise, **(CONFIG | changes))
-                     .with_(self_calibration=("force_bias",)))
+    plain = estimate(flight, method="smooth", vehicle=FILE, config=EstimatorConfig(noise=noise).with_settings(
+        CONFIG | top | {"calibration.states": ("force_bias",)}))
     m_plain = metrics(plain.t, plain.wind, plain.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5)
     m["rmse_uncalibrated"] = m_plain["rmse"]
-    return s.summary["calibration"], m
+    return s.summary.calibration, m
 
 
 @pytest.mark.slow
 def test_drag_scale_is_learned_from_legs_and_reported_undetermined_in_hover(tmp_path):
     cal, m = _run(tmp_path, "calibration-legs", 120.0, 5)
     scale = cal["drag_scale"]
-    value, sigma = np.array(scale["value"][:2]), np.array(scale["sigma"][:2])
-    assert all(scale["determined"][:2]), scale
+    value, sigma = np.array(scale.value[:2]), np.array(scale.sigma[:2])
+    assert all(scale.determined[:2]), scale
     assert np.all(np.abs(value - 1.2) < 3 * sigma), scale  # the truth inside 3σ
     assert np.all(np.abs(value - 1.2) < np.abs(1.0 - 1.2)), scale  # nearer the truth than the file
     horizontal, uncalibrated = np.hypot(*m["rmse"][:2]), np.hypot(*m["rmse_uncalibrated"][:2])
@@ -51,9 +51,9 @@ def test_drag_scale_is_learned_from_legs_and_reported_undetermined_in_hover(tmp_
     # yawing hover, drag alone: the drag scale trades with the wind speed; the graph says so instead of guessing
     cal, _ = _run(tmp_path, "paper-validation", 60.0, 5, sources=("drag",))
     scale = cal["drag_scale"]
-    assert not any(scale["determined"][:2]), scale
-    assert np.min(scale["sigma"][:2]) > 0.5 * scale["prior_sigma"][0]
+    assert not any(scale.determined[:2]), scale
+    assert np.min(scale.sigma[:2]) > 0.5 * scale.prior_sigma[0]
     # with power (figure of merit known) the rotors measure the airspeed's size, which fixes the scale in hover too
     cal, _ = _run(tmp_path, "paper-validation", 60.0, 5)
     scale = cal["drag_scale"]
-    assert all(scale["determined"][:2]) and np.all(np.abs(np.array(scale["value"][:2]) - 1.2) < 0.1), scale
+    assert all(scale.determined[:2]) and np.all(np.abs(np.array(scale.value[:2]) - 1.2) < 0.1), scale

@@ -74,22 +74,24 @@ def test_wind_walk_reaches_the_estimator(flights, tmp_path):
     out = tmp_path / "w.mcap"
     assert main(["estimate", str(flights / "val.mcap"), "--wind-walk", "0.5,0.3", "-o", str(out), "--quiet"]) == 0
     config = json.loads(read_flight(out, required=()).metadata["config"])
-    assert (config["q_horizontal"], config["q_vertical"]) == (0.5, 0.3)
+    assert (config["wind"]["q_horizontal"], config["wind"]["q_vertical"]) == (0.5, 0.3)
 
 
 def test_set_reaches_the_estimator_typed_and_bad_settings_are_one_line(flights, tmp_path, capsys):
     out = tmp_path / "w.mcap"
-    settings = ["power_gain_sigma=0.2", "power_horizontal=true", "drag_sigma=0.05,0.05,1", "gain_pass_cutoff=none",
-                "relinearize_skip=5"]
+    settings = ["calibration.power_gain_sigma=0.2", "power.horizontal=true", "drag.sigma=0.05,0.05,1",
+                "calibration.gain_pass_cutoff=none", "solver.relinearize_skip=5"]
     args = [a for item in settings for a in ("--set", item)]
     assert main(["estimate", str(flights / "val.mcap"), *args, "-o", str(out), "--quiet"]) == 0
     config = json.loads(read_flight(out, required=()).metadata["config"])
-    assert config["power_gain_sigma"] == 0.2 and config["power_horizontal"] is True
-    assert config["drag_sigma"] == [0.05, 0.05, 1.0] and config["gain_pass_cutoff"] is None
-    assert config["relinearize_skip"] == 5
-    for bad, word in (("power_gain_sigma", "NAME=VALUE"), ("warp=9", "NAME=VALUE"), ("esc_cutoff=fast", "a number"),
-                      ("power_horizontal=maybe", "true or false"), ("drag_sigma=0.1,0.1", "3 comma-separated"),
-                      ("esc_cutoff=none", "a number"), ("sources=drag", "--sources"), ("lag=-1", "lag")):
+    assert config["calibration"]["power_gain_sigma"] == 0.2 and config["power"]["horizontal"] is True
+    assert config["drag"]["sigma"] == [0.05, 0.05, 1.0] and config["calibration"]["gain_pass_cutoff"] is None
+    assert config["solver"]["relinearize_skip"] == 5
+    for bad, word in (("calibration.power_gain_sigma", "NAME=VALUE"), ("warp=9", "NAME=VALUE"),
+                      ("power.esc_cutoff=fast", "a number"), ("power.horizontal=maybe", "true or false"),
+                      ("drag.sigma=0.1,0.1", "3 comma-separated"), ("power.esc_cutoff=none", "a number"),
+                      ("sources=drag", "--sources"), ("solver.lag=-1", "solver.lag"),
+                      ("esc_cutoff=2", "use --set power.esc_cutoff"), ("power.warp=1", "NAME=VALUE")):
         assert main(["estimate", str(flights / "val.mcap"), "--set", bad, "-o", str(tmp_path / "o.mcap")]) == 2
         assert word in _one_error_line(capsys), bad
     assert not (tmp_path / "o.mcap").exists()
@@ -167,7 +169,7 @@ def test_self_calibration_is_printed_with_what_the_data_determine(flights, tmp_p
 def test_figure_of_merit_self_calibration_from_the_cli_says_where_the_gains_come_from(flights, tmp_path, capsys):
     out = tmp_path / "w.mcap"
     assert main(["estimate", str(flights / "val.mcap"), "--method", "smooth", "--self-calibration",
-                 "force_bias,power_gain", "--set", "power_gain_sigma=0.2", "-o", str(out)]) == 0
+                 "force_bias,power_gain", "--set", "calibration.power_gain_sigma=0.2", "-o", str(out)]) == 0
     err = capsys.readouterr().err
     assert "power_gain:" in err and "whole-flight pass at an ESC low-pass of 1 Hz" in err
     summary = json.loads(read_flight(out, required=()).metadata["summary"])["smooth"]

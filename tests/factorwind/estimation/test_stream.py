@@ -10,8 +10,8 @@ from factorwind.estimation.stream import OnlineEstimator
 from factorwind.vehicle import bundled_vehicle
 
 HEXA = bundled_vehicle("tomic2016-hexa")
-CFG = EstimatorConfig(noise=SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01),
-                      power_gain_sigma=0.0, q_horizontal=0.6, q_vertical=0.6)
+CFG = EstimatorConfig(noise=SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01)).with_settings(
+    {"calibration.power_gain_sigma": 0.0, "wind.q_horizontal": 0.6, "wind.q_vertical": 0.6})
 
 
 def wind_fn(t):
@@ -55,7 +55,7 @@ def test_streaming_matches_the_batch_online_estimate(flight):
     assert np.max(np.abs(wind - batch.wind)) < 0.01
     np.testing.assert_allclose(sigma, batch.sigma, rtol=0.01)
     assert est.latest.t == out[-1].t
-    assert est.latency == pytest.approx(batch.summary["latency_seconds"], abs=1e-3)
+    assert est.latency == pytest.approx(batch.summary.latency_seconds, abs=1e-3)
     # memory: the buffers hold the window, not the flight (IMU 500 Hz × (1.5 s + latency + a chunk))
     assert max(sizes[len(sizes) // 2:]) < 500 * 2.5
 
@@ -81,8 +81,8 @@ def test_streaming_rejects_bad_samples_with_one_line():
 
 def test_an_unsolvable_graph_is_one_clear_error(flight):
     # a power-gain walk 1e-9 against a prior σ of 0.2: GTSAM cannot factor the system
-    cfg = CFG.with_(self_calibration=("force_bias", "drag", "power_gain"), power_gain_sigma=0.2,
-                    hold_power_gains=False, power_gain_walk=1e-9, power_gain_common_walk=1e-10)
+    cfg = CFG.with_(calibration=dict(states=("force_bias", "drag", "power_gain"), power_gain_sigma=0.2,
+                                     hold_power_gains=False, power_gain_walk=1e-9, power_gain_common_walk=1e-10))
     est = OnlineEstimator(HEXA, cfg)
     with pytest.raises(EstimationError, match="indeterminate") as info:
         _feed(est, flight)

@@ -1,0 +1,130 @@
+"""Consider parameters: errors the graph takes as known, added to the wind covariance afterwards.
+
+Each function returns the covariance (K,3,3) (m/s)² to add to the wind's and
+the σ it considered; nothing here changes its inputs.
+
+* an unestimated horizontal force bias (prior σ = M ``accel_bias_sigma``),
+  alike for every interval flown at one heading;
+* drag alone: the thrust model's error (``thrust_sigma_rel`` × weight), one
+  error for the whole flight, which the weak vertical drag turns into m/s;
+* power: the figure of merit's common error and, for vertical-only power
+  factors, the horizontal wind they take as known.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from factors.drag_factor import drag_residual
+from factors.momentum import NORMAL
+from factors.power_factor import power_model
+from factorwind.estimation.config import EstimatorConfig
+from factorwind.estimation.drag_models import DRAG_MODELS
+from factorwind.estimation.inputs import GraphInputs
+
+if TYPE_CHECKING:
+    from factorwind.vehicle import Vehicle
+
+
+@dataclass
+class ConsiderSigmas:
+    """The σ of each consider parameter that was added (None where it was not): force bias N, thrust N,
+    common power gain (1)."""
+
+    force_bias: float | None = None
+    thrust: float | None = None
+    common_gain: float | None = None
+
+
+def force_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle, cov_force: np.ndarray) -> np.ndarray:
+    """(K,3,3): a body-frame force error of covariance ``cov_force`` (3×3, N²), one for the whole flight,
+    through the drag residual of every drag interval: Δw = −J⁻¹ ΔF (J = ∂r/∂W at the estimate), alike for
+    every interval, so it does not average out."""
+    d, K = inputs.drag, len(wind)
+    out = np.zeros((K, 3, 3))
+    if d is None:
+        return out
+    quad = vehicle.quadratic_drag_coefficient
+    for k in np.flatnonzero(d.ok):
+        if not np.all(np.isfinite(wind[k])):
+            continue
+        _, J = drag_residual(wind[k], np.zeros(3), d.A[k], d.b[k], d.R_bn[k], d.velocity[k], quad)
+        try:
+            M = np.linalg.solve(J, np.eye(3))
+        except np.linalg.LinAlgError:
+            continue
+        out[k] = M @ cov_force @ M.T
+    return out
+
+
+def _force_model(inputs: GraphInputs, cfg: EstimatorConfig) -> bool:
+    return inputs.drag is not None and DRAG_MODELS[cfg.drag.model].force_model
+
+
+def force_bias(wind: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle
+               ) -> tuple[np.ndarray | None, float | None]:
+    """An unestimated horizontal force bias (prior σ M ``accel_bias_sigma`` per horizontal body axis)."""
+    if not _force_model(inputs, cfg) or cfg.calibration.accel_bias_sigma <= 0:
+        return None, None
+    sigma_b = vehicle.mass * cfg.calibration.accel_bias_sigma
+    return force_covariance(wind, inputs, vehicle, np.diag([sigma_b**2, sigma_b**2, 0.0])), sigma_b
+
+
+def thrust(wind: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle
+           ) -> tuple[np.ndarray | None, float | None]:
+    """Drag alone: the vertical force model's error, one for the whole flight."""
+    if not _force_model(inputs, cfg) or cfg.drag.thrust_sigma_rel <= 0:
+        return None, None
+    sigma_f = cfg.drag.thrust_sigma_rel * vehicle.weight
+    return force_covariance(wind, inputs, vehicle, np.diag([0.0, 0.0, sigma_f**2])), sigma_f
+
+
+def vertical(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle
+             ) -> tuple[np.ndarray, float]:
+    """What the power factors take as known, added to each interval's vertical variance.
+
+    * An unestimated common power gain (σ_g = power_gain_sigma / √n for independent rotors; the
+      estimated gains' ``power_gain_floor`` otherwise) moves the vertical wind by
+      Δw_z = −ΣP / Σ∂P/∂w_z · Δg, alike for every sample of an interval.
+    * Vertical-only power factors take the horizontal wind as known; its covariance Σ_h (from
+      ``cov``) moves the vertical by Δw_z = −(Σ∂P/∂w_h / Σ∂P/∂w_z) Δw_h.
+    """
+    c = cfg.calibration
+    sigma_g = c.power_gain_sigma / np.sqrt(vehicle.n_rotors) if "power_gain" not in c.states else c.power_gain_floor
+    out = np.zeros((len(wind), 3, 3))
+    for k, block in enumerate(inputs.power):
+        if block is None or not np.all(np.isfinite(wind[k])):
+            continue
+        p, J, state = power_model(replace(block, horizontal=True), wind[k])  # the full Jacobian, at the estimate
+        used = state == NORMAL
+        slope = float(np.sum(J[used, 2]))
+        if not used.any() or abs(slope) < 1e-9:
+            continue
+        extra = (float(np.sum(p[used])) / slope * sigma_g) ** 2
+        if not block.horizontal:
+            a = -np.sum(J[used, :2], axis=0) / slope
+            extra += float(a @ cov[k, :2, :2] @ a)
+        out[k, 2, 2] = extra
+    return out, sigma_g
+
+
+def add_considers(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle, *,
+                  force_bias_estimated: bool
+                  ) -> tuple[np.ndarray, ConsiderSigmas]:
+    """The covariance with every consider parameter that applies added, and their σ."""
+    cov = cov.copy()
+    sigmas = ConsiderSigmas()
+    if not force_bias_estimated:
+        extra, sigmas.force_bias = force_bias(wind, inputs, cfg, vehicle)
+        if extra is not None:
+            cov += extra
+    if "power" in cfg.sources:
+        extra, sigmas.common_gain = vertical(wind, cov, inputs, cfg, vehicle)
+    else:
+        extra, sigmas.thrust = thrust(wind, inputs, cfg, vehicle)
+    if extra is not None:
+        cov += extra
+    return cov, sigmas

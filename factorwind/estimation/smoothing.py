@@ -1,0 +1,186 @@
+"""Whole-flight smoothing: Gauss–Newton around ``graph.linearize``, re-freezing, the gain pass.
+
+GTSAM's own optimisers would copy all values into Python on every factor
+call (``gtsam-notes.md``); a Gauss–Newton loop written around
+``graph.linearize`` → ``optimize`` → ``retract`` stays linear in the
+flight's length.  The power samples' operating states are judged at the
+start and again at each solution until they no longer change.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import gtsam
+import numpy as np
+
+from factors.power_factor import OperatingPoint
+from factorwind.estimation.calibration_report import CalibrationState, calibration_states
+from factorwind.estimation.graph import GraphBuilder
+from factorwind.estimation.measurements import build_inputs
+from factorwind.estimation.online import Progress, run_online
+from factorwind.estimation.symbols import POWER_GAIN, WIND, chain_of
+
+if TYPE_CHECKING:
+    from factorwind.calibration.model import Calibration
+    from factorwind.estimation.config import EstimatorConfig
+    from factorwind.flightlog.flight import Flight
+    from factorwind.vehicle import Vehicle
+
+
+@dataclass
+class SmoothResult:
+    """A whole-flight solution: ``wind`` (K,3) NED m/s, ``covariance`` (K,3,3) (m/s)², Gauss–Newton
+    ``iterations``, the last epoch's calibration states, and every calibration variable's value
+    (``track``, key → value)."""
+
+    wind: np.ndarray
+    covariance: np.ndarray
+    iterations: int
+    calibration: dict[str, CalibrationState]
+    track: dict[int, np.ndarray]
+
+
+def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, max_iterations: int, tol: float,
+                 progress: Progress | None = None) -> tuple[gtsam.Values, int]:
+    """Gauss–Newton with a halving line search; stops when the largest wind step is below ``tol`` (m/s).
+
+    Returns the solution (gtsam.Values) and the iterations taken.
+    """
+    error = graph.error(values)
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        delta = graph.linearize(values).optimize()
+        step = 1.0
+        while True:
+            trial = values.retract(delta if step == 1.0 else delta.scale(step))
+            trial_error = graph.error(trial)
+            if trial_error <= error * (1 + 1e-12) or step < 1e-3:
+                break
+            step *= 0.5
+        values, error = trial, trial_error
+        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(0, K, max(1, K // 200)))
+        if progress is not None:
+            progress.update(1)
+        if step * max_step < tol:
+            break
+    return values, iterations
+
+
+class _FlightGraph:
+    """The whole flight's graph and initial values, with the power factors' places for re-freezing."""
+
+    def __init__(self, builder: GraphBuilder, held: dict | None, start: np.ndarray | None):
+        self.builder = builder
+        K = builder.inputs.n_states
+        self.graph = gtsam.NonlinearFactorGraph()
+        self.values = gtsam.Values()
+        self.power_slots: dict[int, int] = {}  # state → factor index
+        self.operating: list[OperatingPoint | None] = [None] * K
+        for k in range(K):
+            state = builder.state(k, None if start is None else start[k])
+            for i, f in enumerate(state.factors):
+                if i == state.power:
+                    self.power_slots[k] = self.graph.size()
+                    self.operating[k] = state.operating
+                self.graph.add(f)
+            for key in state.keys:
+                value = None if held is None else held.get(key)
+                if key == WIND.key(k) and start is not None:
+                    value = start[k]
+                self.values.insert(key, builder.initial(key, value))
+
+    def refreeze(self, values, graphs) -> tuple[int, float]:
+        """Judge every power block again at ``values``' wind and replace its factor in ``graphs``.
+
+        Returns how many samples changed state and how far (m/s) a vertical-only block's horizontal
+        reference moved.
+        """
+        changed, moved = 0, 0.0
+        for k, slot in self.power_slots.items():
+            old = self.operating[k]
+            new = self.builder.operating_point(k, values.atVector(WIND.key(k)))
+            assert old is not None and new is not None  # every slot holds a power block
+            changed += int(np.sum(old.active != new.active))
+            if old.horizontal_ref is not None:
+                moved = max(moved, float(np.max(np.abs(new.horizontal_ref - old.horizontal_ref))))
+            self.operating[k] = new
+            factor = self.builder.power_factor(k, new)
+            for g in graphs:
+                g.replace(slot, factor)
+        return changed, moved
+
+
+def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict | None = None,
+           start: np.ndarray | None = None,
+           pin_gains: bool = False) -> SmoothResult:
+    """Gauss–Newton over the whole flight, then every marginal.
+
+    ``held`` maps calibration keys to earlier estimates, which start the solve; with ``pin_gains``
+    the power gains are held there while solving (``calibration.hold_power_gains``); the marginals
+    still let them vary within their prior, so the covariance includes their uncertainty.  A
+    whole-flight solve with free gains drifts along the nearly flat gain–vertical-wind direction,
+    where a little unmodelled noise decides.  ``start`` (K, 3): winds to start from and to judge the
+    first operating states at (the online pass's estimates), which saves most Gauss–Newton rounds.
+    """
+    solver, K = builder.cfg.solver, builder.inputs.n_states
+    flight = _FlightGraph(builder, held, start)
+    graph, values = flight.graph, flight.values
+    solve_graph = graph
+    if held and pin_gains:
+        solve_graph = gtsam.NonlinearFactorGraph(graph)
+        for key, value in held.items():
+            if chain_of(key) is POWER_GAIN and values.exists(key):
+                solve_graph.add(gtsam.PriorFactorVector(key, value, gtsam.noiseModel.Isotropic.Sigma(len(value), 1e-6)))
+    graphs = [graph] if solve_graph is graph else [graph, solve_graph]
+    iterations = 0
+    for _ in range(solver.max_rounds):
+        values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress)
+        iterations += n
+        changed, moved = flight.refreeze(values, graphs)
+        if changed == 0 and moved < 0.01:
+            break
+    wind = np.array([values.atVector(WIND.key(k)) for k in range(K)])
+    marginals = gtsam.Marginals(graph.linearize(values), values)
+    cov = np.array([marginals.marginalCovariance(WIND.key(k)) for k in range(K)])
+    calib = calibration_states(builder.chains, builder.cfg, builder.vehicle, values.atVector,
+                               marginals.marginalCovariance, int(builder.epoch[-1]))
+    track = {key: values.atVector(key) for key in values.keys() if chain_of(key) is not WIND}
+    return SmoothResult(wind, cov, iterations, calib, track)
+
+
+@dataclass
+class PassedSmoothing:
+    """:func:`smooth_in_passes`' result: the final solution and, with a gain pass, its settings."""
+
+    result: SmoothResult
+    gain_pass: tuple[float, int] | None  # (ESC low-pass Hz, iterations) of the gain pass
+
+
+def smooth_in_passes(flight: Flight, vehicle: Vehicle, cfg: EstimatorConfig, calibration: Calibration | None,
+                     builder: GraphBuilder, progress: Progress | None = None) -> PassedSmoothing:
+    """The ``smooth`` method: a causal pass, with held power gains a gain pass, then the final smoothing.
+
+    The causal (online) pass's estimates start the smoother and hold the power gains.  With
+    ``calibration.gain_pass_cutoff`` the gains come instead from a whole-flight pass at that narrower
+    ESC low-pass (free gains are biased by the rotor-speed noise the filter passes) and are held there
+    in the final smoothing, where the wind has the full bandwidth.
+    """
+    causal = run_online(GraphBuilder(build_inputs(flight, vehicle, cfg, causal=True, calibration=calibration),
+                                     cfg, vehicle), want=())
+    start = causal.now if np.all(np.isfinite(causal.now)) else None
+    held, gain_pass = causal.calibration_track, None
+    pin = builder.chains.power_gain and cfg.calibration.hold_power_gains
+    if pin and cfg.calibration.gain_pass_cutoff is not None:
+        cfg1 = cfg.with_(power={"esc_cutoff": cfg.calibration.gain_pass_cutoff},
+                         calibration={"hold_power_gains": False})
+        inputs1 = build_inputs(flight, vehicle, cfg1, causal=False, calibration=calibration)
+        first = smooth(GraphBuilder(inputs1, cfg1, vehicle), progress, held=held, start=start)
+        held = {**held, **first.track}
+        gain_pass = (cfg1.power.esc_cutoff, first.iterations)
+    result = smooth(builder, progress, held=held, start=start, pin_gains=pin)
+    if gain_pass is not None:
+        result.calibration["power_gain"] = first.calibration["power_gain"]  # the values held, with their pass's σ
+    return PassedSmoothing(result, gain_pass)

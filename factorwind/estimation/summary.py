@@ -1,0 +1,125 @@
+"""What a run reports: typed summaries with named fields and units, for the MCAP metadata and the CLI.
+
+:class:`RunSummary` is what every method (graph or baseline) has;
+:class:`GraphSummary` adds the factor graph's counts, calibration states and
+consider parameters.  ``to_dict`` gives the JSON written to an estimate
+file's ``summary`` metadata; :func:`report_lines` the CLI's printed report.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from factorwind.estimation.calibration_report import CalibrationState
+from factorwind.estimation.consider import ConsiderSigmas
+from factorwind.estimation.inputs import InputCounts
+
+
+@dataclass
+class RunSummary:
+    """Every method's summary: ``states`` estimates over ``flight_seconds`` (s); ``prepare_seconds`` and
+    ``solve_seconds`` of compute (s) and the ``real_time_factor`` they give; ``horizontal_only`` for
+    methods that estimate no vertical wind (written as 0)."""
+
+    method: str
+    states: int
+    flight_seconds: float
+    prepare_seconds: float
+    solve_seconds: float
+    horizontal_only: bool = False
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.flight_seconds / max(self.prepare_seconds + self.solve_seconds, 1e-9)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (nested dataclasses as dicts), with the real-time factor."""
+        return {**asdict(self), "real_time_factor": self.real_time_factor}
+
+
+@dataclass
+class PowerCounts:
+    """Rotor-power samples: valid ones, and at the final estimate how many were used (normal working state),
+    in the vortex ring state or windmilling (excluded); ``invalid``: in the flight's span but unusable."""
+
+    samples: int
+    invalid: int
+    used: int
+    vortex_ring: int
+    windmill: int
+
+
+@dataclass
+class DragCounts:
+    """Drag: force samples used, intervals with drag data, and where the thrust came from."""
+
+    samples: int
+    intervals: int
+    thrust_source: str | None
+
+
+@dataclass
+class GainPass:
+    """The whole-flight pass that estimated the power gains: its ESC low-pass (Hz) and iterations."""
+
+    esc_cutoff: float
+    iterations: int
+
+
+@dataclass
+class GraphSummary(RunSummary):
+    """The factor graph's summary: ``sources``; the online ``latency_seconds`` (s from an estimate's stamp
+    to the data it needs) or the smoother's ``iterations``; sample counts; failed factor evaluations; the
+    last epoch's calibration states; the consider parameters' σ; notes."""
+
+    sources: tuple[str, ...] = ()
+    latency_seconds: float | None = None
+    iterations: int | None = None
+    power: PowerCounts | None = None
+    drag: DragCounts | None = None
+    factor_failures: int = 0
+    calibration: dict[str, CalibrationState] = field(default_factory=dict)
+    gain_pass: GainPass | None = None
+    considered: ConsiderSigmas = field(default_factory=ConsiderSigmas)
+    notes: list[str] = field(default_factory=list)
+
+
+def drag_counts(counts: InputCounts) -> DragCounts | None:
+    if counts.drag_samples is None:
+        return None
+    return DragCounts(counts.drag_samples, counts.drag_intervals or 0, counts.thrust_source)
+
+
+def _values(c: CalibrationState) -> str:
+    return ", ".join(("pinned" if p == 0 else f"{v:.3g}±{e:.2g}" + ("" if d else "?")) for v, e, d, p in
+                     zip(c.value, c.sigma, c.determined, c.prior_sigma, strict=True))
+
+
+def report_lines(s: RunSummary) -> list[str]:
+    """The CLI's report of one run."""
+    lines = [f"{s.method}: {s.states} wind states over {s.flight_seconds:.1f} s, "
+             f"compute {s.prepare_seconds + s.solve_seconds:.2f} s (real-time factor {s.real_time_factor:.0f}x)"]
+    if not isinstance(s, GraphSummary):
+        return lines
+    if s.latency_seconds is not None:
+        lines.append(f"  stamps: the time each state stands for; an estimate exists {s.latency_seconds:.2f} s "
+                     "after its stamp (plus compute)")
+    if s.power is not None:
+        p = s.power
+        lines.append(f"  power: {p.used} rotor samples used, {p.vortex_ring} in the vortex ring state and "
+                     f"{p.windmill} windmilling (excluded), {p.invalid} invalid")
+    if s.drag is not None:
+        lines.append(f"  drag: {s.drag.samples} IMU samples in {s.drag.intervals} intervals")
+    if s.calibration:
+        lines.append("  self-calibration, last epoch (? = not determined by the data: σ above half its prior σ):")
+    for name, c in s.calibration.items():
+        lines.append(f"    {name}: {_values(c)}  ({c.unit})")
+    if s.gain_pass is not None:
+        lines.append(f"    (power gains from a whole-flight pass at an ESC low-pass of {s.gain_pass.esc_cutoff:g} Hz, "
+                     "held there in the final smoothing)")
+    for note in s.notes:
+        lines.append(f"  note: {note}")
+    if s.factor_failures:
+        lines.append(f"  warning: {s.factor_failures} factor evaluations failed and were zeroed")
+    return lines
