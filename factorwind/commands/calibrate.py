@@ -35,6 +35,8 @@ def run(args):
     required = ("/imu", "/pose") if args.still_air else ("/imu", "/pose", "/wind/truth")
     flights = [read_flight(f, required=required) for f in args.flights]
     vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
+    for flight in flights if vehicle is not None else ():  # replaces every attachment (invalid ones: a warning)
+        flight.use_vehicle(vehicle)
     cal, report = calibrate(flights, vehicle, still_air=args.still_air, rbf_centres=args.rbf_centres,
                             fit_thrust=args.fit_thrust)
     cal.write(args.output)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from factorwind.errors import FactorwindError
+from factorwind.errors import FactorwindError, VehicleError
 
 NAME = "estimate"
 HELP = "estimate the wind (with covariance) from a flight log"
@@ -138,10 +138,34 @@ def load(args, required):
     from factorwind.vehicle import resolve_vehicle
 
     flight = read_flight(args.flight, required=required)
-    vehicle = resolve_vehicle(args.vehicle) if args.vehicle else flight.vehicle
+    if args.vehicle:  # replaces the attachment (an invalid one is then a warning)
+        flight.use_vehicle(resolve_vehicle(args.vehicle))
+    vehicle = flight.vehicle
     if vehicle is None:
         raise FactorwindError(f"{args.flight}: no vehicle.toml attachment; pass --vehicle FILE")
     return flight, vehicle
+
+
+_POWER_BASELINES = ("power-nls", "combined", "combined-rbf")
+
+
+def require_vehicle(vehicle, calibration, config, methods, sources_given=True) -> None:
+    """One error naming every vehicle field the chosen methods and sources need and the file lacks."""
+    from factorwind.estimation import METHODS
+
+    uses = set()
+    if any(m in METHODS for m in methods):
+        uses.update(s for s in config.sources if s == "power")
+        if "drag" in config.sources and config.drag_model == "linear":
+            uses.add("drag")
+    if any(m in _POWER_BASELINES for m in methods):
+        uses.add("power")
+    try:
+        (calibration.apply(vehicle) if calibration is not None else vehicle).require(sorted(uses))
+    except VehicleError as exc:
+        if "power" in uses and not sources_given and vehicle.missing(("power",)):
+            raise VehicleError(f"{exc}; power is a default source here: pass --sources drag to leave it out") from None
+        raise
 
 
 def summary_lines(series) -> list[str]:
@@ -187,6 +211,7 @@ def run(args):
             f"--method: expected some of {list(METHODS + BASELINES)}, got {args.method!r}")
     if Path(args.output).resolve() == Path(args.flight).resolve():
         raise FactorwindError(f"{args.output}: the output would overwrite the input flight")
+    sources_given = args.sources is not None
     if args.sources is None:
         from factorwind.flightlog import topic_summary
 
@@ -203,6 +228,7 @@ def run(args):
 
         calibration = load_calibration(args.calibration)
     config = config_from_args(args, flight, calibration)
+    require_vehicle(vehicle, calibration, config, methods, sources_given)
     baselines = [m for m in methods if m in BASELINES]
     for m in baselines:
         check_baseline(flight, m, vehicle=vehicle, calibration=calibration)

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
 
 import numpy as np
 
-from factorwind.errors import FactorwindError
+from factorwind.errors import FactorwindError, FlightLogWarning, VehicleError
 
 NAME = "evaluate"
 HELP = "compare wind estimates with the true wind (RMSE, NEES, σ coverage, plot)"
@@ -31,8 +32,15 @@ def power_panel(flight):
     from factors.motor import aero_power_from_esc
     from factorwind.signals.rotor_acceleration import rotor_acceleration
 
-    v = flight.vehicle
-    if flight.esc is None or v is None:
+    if flight.esc is None:
+        return None
+    try:
+        v = flight.vehicle
+    except VehicleError as exc:  # the panel is an extra: the metrics and wind panels do not need a vehicle
+        warnings.warn(f"{exc.summary() if hasattr(exc, 'summary') else exc}; plot without its power panel",
+                      FlightLogWarning, stacklevel=2)
+        return None
+    if v is None or v.missing(("power",)):  # a drag-only vehicle file has no motor model
         return None
     w_dot = rotor_acceleration(flight.esc.t, flight.esc.rotor_speed, causal=False)
     p = aero_power_from_esc(flight.esc.current, flight.esc.rotor_speed, w_dot, v.k_q0, v.k_q1,

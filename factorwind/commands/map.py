@@ -76,7 +76,7 @@ def add_arguments(p):
         metavar="ESTIMATE=FLIGHT",
         help="take the positions of ESTIMATE from FLIGHT (repeatable)",
     )
-    p.add_argument("--vehicle", help="vehicle file or bundled name for raw flights without an attachment")
+    p.add_argument("--vehicle", help="vehicle file or bundled name for raw flights (replaces their attachment)")
     p.add_argument("--max-memory", type=float, default=None, help="refuse grids needing more GiB (default 6)")
     p.add_argument("--plot", metavar="PREFIX", help="write PREFIX_horizontal.png and PREFIX_vertical.png")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")

@@ -57,7 +57,7 @@ def run(args) -> int:
     if not args.output:
         raise FactorwindError("give the output flight log with -o FLIGHT.mcap")
     scenario = get_scenario(args.scenario)
-    vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
+    vehicle = resolve_vehicle(args.vehicle).require(("simulate",)) if args.vehicle else None
     out = Path(args.output)
     if not out.parent.is_dir():
         raise FactorwindError(f"{out}: cannot write: folder {out.parent} does not exist")

@@ -12,12 +12,14 @@ A series made by hand for :func:`~factorwind.flightlog.write_flight` may leave
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
+from factorwind.errors import FlightLogWarning, VehicleError
 from factorwind.flightlog.schema import TOPICS, VEHICLE_ATTACHMENT
 from factorwind.vehicle import Vehicle, vehicle_from_toml
 
@@ -137,10 +139,30 @@ class Flight:
 
     @cached_property
     def vehicle(self) -> Vehicle | None:
-        """The attached vehicle description, or None (a bad one raises ``VehicleError``)."""
+        """The attached vehicle description, or None (a bad one raises ``VehicleError`` here, when used)."""
         if self.vehicle_toml is None:
             return None
         return vehicle_from_toml(self.vehicle_toml, f"{self.path}:{VEHICLE_ATTACHMENT}")
+
+    def use_vehicle(self, vehicle: Vehicle) -> None:
+        """Use ``vehicle`` (``--vehicle``) in place of the attachment, in every later read and in copies written.
+
+        An invalid attachment is then only a :class:`FlightLogWarning`; a vehicle
+        whose rotor count differs from the flight's ``/esc`` columns raises
+        ``VehicleError``.
+        """
+        if self.vehicle_toml is not None and "vehicle" not in self.__dict__:
+            try:
+                vehicle_from_toml(self.vehicle_toml, f"{self.path}:{VEHICLE_ATTACHMENT}")
+            except VehicleError as exc:
+                first = exc.summary() if hasattr(exc, "summary") else str(exc)
+                warnings.warn(f"{first}; not used: --vehicle {vehicle.source} replaces it", FlightLogWarning,
+                              stacklevel=2)
+        if self.esc is not None and self.esc.rotor_speed.shape[1] != vehicle.n_rotors:
+            raise VehicleError(f"{vehicle.source}: {vehicle.n_rotors} rotors, but {self.path} has "
+                               f"{self.esc.rotor_speed.shape[1]} per /esc sample")
+        self.__dict__["vehicle"] = vehicle  # what the cached property would hold
+        self.vehicle_toml = vehicle.text or None
 
     def series(self, topic: str) -> Series | None:
         """The samples of ``topic`` (for example ``"/wind/smoothed"``), or None when absent."""

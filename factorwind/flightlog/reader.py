@@ -32,7 +32,7 @@ from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import ReadDataStream, StreamReader
 
-from factorwind.errors import FlightLogError, FlightLogWarning
+from factorwind.errors import FlightLogError, FlightLogWarning, VehicleError
 from factorwind.flightlog.flight import SERIES_TYPES, Flight
 from factorwind.flightlog.schema import (
     FORMAT,
@@ -93,9 +93,10 @@ def read_flight(path: str | Path, required: Iterable[str] = ("/imu", "/pose")) -
     """Read and validate a flight log; every topic of :data:`TOPICS` present is loaded.
 
     ``required`` topics must hold at least one message.  Unknown topics are
-    ignored.  Raises :class:`FlightLogError` on a bad file (and ``VehicleError``
-    when the attached ``vehicle.toml`` is invalid and ``/esc`` needs its rotor
-    count); warns :class:`FlightLogWarning` once per topic with gaps.
+    ignored.  Raises :class:`FlightLogError` on a bad file; an invalid attached
+    ``vehicle.toml`` raises ``VehicleError`` only where ``flight.vehicle`` is
+    used (``Flight.use_vehicle`` replaces it); warns :class:`FlightLogWarning`
+    once per topic with gaps.
     """
     path = Path(path)
     required = tuple(required)
@@ -390,7 +391,10 @@ def _decode(where: str, topic: Topic, datas: list[bytes], flight: Flight) -> dic
 
 def _rotor_count(flight: Flight, got: int) -> tuple[int, str]:
     """The rotor count a per-rotor field must have, and why."""
-    vehicle = flight.vehicle
+    try:
+        vehicle = flight.vehicle
+    except VehicleError:  # reported where the vehicle is used: --vehicle may replace the attachment
+        vehicle = None
     if vehicle is None:
         return got, " (one per rotor, as in rotor_speed)"
     return vehicle.n_rotors, f" (one per rotor of the attached {VEHICLE_ATTACHMENT})"

@@ -133,7 +133,9 @@ def _load_one(path: Path, pose_flight: Path | None, vehicle, progress: bool) -> 
         from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
 
         config = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise")))
-        veh = flight.vehicle if flight.vehicle is not None else vehicle
+        if vehicle is not None:  # --vehicle replaces the attachment (an invalid one is then a warning)
+            flight.use_vehicle(vehicle)
+        veh = flight.vehicle
         if veh is None:
             raise FactorwindError(f"{path}: no vehicle.toml attachment; pass --vehicle FILE")
         if progress:
@@ -168,7 +170,7 @@ def load_samples(paths, pairs=None, vehicle=None, thin: float | None = None, pro
 
     ``paths``: estimate files or raw flights; ``pairs``: {estimate path:
     flight path} for estimate files without /pose; ``vehicle``: a
-    :class:`~factorwind.vehicle.Vehicle` for raw flights without an
+    :class:`~factorwind.vehicle.Vehicle` for raw flights, in place of their
     attachment; ``thin`` s: keep one estimate per interval (None: twice the
     median estimate spacing of each input).
     """

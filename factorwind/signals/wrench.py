@@ -96,7 +96,8 @@ def thrust_and_speed_sum(vehicle, flight, t):
     esc = getattr(flight, "esc", None)
     if esc is not None:
         w = np.stack([np.interp(t, esc.t, esc.rotor_speed[:, j]) for j in range(vehicle.n_rotors)], 1)
-        force, _ = control_wrench(vehicle, w)
+        # the force of control_wrench without its torque: drag needs no c_q or spin (a drag-only file has none)
+        force = (vehicle.air_density * vehicle.diameters**4 * vehicle.c_t * np.square(w)) @ vehicle.rotor_axes
         return force, w.sum(1), "esc"
     ct = getattr(flight, "collective_thrust", None)
     if ct is None:
