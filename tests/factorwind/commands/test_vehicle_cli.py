@@ -168,3 +168,35 @@ def test_drag_only_vehicle_file_for_a_drag_only_estimate(flights, tmp_path, caps
     assert "--sources drag" in err
     assert main(["estimate", good, "--vehicle", str(veh), "--sources", "drag", "--method", "smooth", "-o", out,
                  "--quiet"]) == 0
+
+
+@pytest.mark.slow
+def test_a_quad_x_template_edited_in_mass_and_geometry_runs_drag_only(tmp_path, capsys):
+    """Issue 16's 'done when': vehicle new --template quad-x, edit mass and geometry, calibrate, drag-only estimate."""
+    import json
+
+    veh = tmp_path / "mine.toml"
+    assert main(["vehicle", "new", "--template", "quad-x", "-o", str(veh)]) == 0
+    text = veh.read_text().replace("mass = 1.5", "mass = 1.9").replace("0.1591", "0.2001").replace("-0.02]", "-0.035]")
+    veh.write_text(text)
+    assert load_vehicle(veh).mass == 1.9 and load_vehicle(veh).rotor_positions[0, 0] == 0.2001
+    train, val = tmp_path / "train.mcap", tmp_path / "val.mcap"
+    assert main(["simulate", "calibration-legs", "--vehicle", str(veh), "--duration", "60", "--seed", "3",
+                 "-o", str(train), "--quiet"]) == 0
+    assert main(["simulate", "paper-validation", "--vehicle", str(veh), "--duration", "30", "--seed", "4",
+                 "-o", str(val), "--quiet"]) == 0
+    cal = tmp_path / "cal.toml"
+    assert main(["calibrate", str(train), "--vehicle", str(veh), "-o", str(cal), "--quiet"]) == 0
+    # a drag-only copy of the file: no motor, rotor inertia, figure of merit, c_q or spin
+    drag_only = tmp_path / "drag-only.toml"
+    drop = ("k_q0", "k_q1", "figure_of_merit", "c_q", "spin")
+    drag_only.write_text("\n".join(x for x in text.splitlines() if x.split("=")[0].strip() not in drop
+                                   and not x.startswith("inertia = 2.235e-05")))
+    for vehicle in (veh, drag_only):
+        out = tmp_path / f"wind-{vehicle.stem}.mcap"
+        assert main(["estimate", str(val), "--vehicle", str(vehicle), "--sources", "drag", "--calibration", str(cal),
+                     "--method", "smooth", "-o", str(out), "--quiet"]) == 0
+        capsys.readouterr()
+        assert main(["evaluate", str(out), "--truth", str(val), "--json"]) == 0
+        metrics = json.loads(capsys.readouterr().out)["/wind/smoothed"]
+        assert metrics["rmse_horizontal"] < 0.4, (vehicle, metrics)
