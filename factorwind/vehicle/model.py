@@ -122,9 +122,10 @@ class Vehicle:
         uses = tuple(uses)
         missing = self.missing(uses)
         if missing:
-            what = " and ".join(_USE_TEXT[u] for u in uses)
+            short = [u for u in uses if self.missing((u,))]
+            what = " and ".join(_USE_TEXT[u] for u in short) + (" need" if len(short) > 1 else " needs")
             hint = "; or fit it with 'factorwind calibrate' and pass --calibration" if "drag.linear" in missing else ""
-            raise VehicleError(f"{self.source}: {what} needs {_compact(missing)}, missing from the vehicle file "
+            raise VehicleError(f"{self.source}: {what} {_compact(missing)}, missing from the vehicle file "
                                f"(see docs/vehicle.md{hint})")
         return self
 

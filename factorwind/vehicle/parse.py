@@ -109,11 +109,11 @@ class _Reader:
         unit = f" in {spec.unit}" if spec.unit else ""
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             return self.problem(path, f"a finite number{unit}", value)
-        value = float(value)
-        low_bad = spec.lo is not None and (value <= spec.lo if spec.lo_open else value < spec.lo)
-        if low_bad or (spec.hi is not None and value > spec.hi):
+        x = float(value)
+        low_bad = spec.lo is not None and (x <= spec.lo if spec.lo_open else x < spec.lo)
+        if low_bad or (spec.hi is not None and x > spec.hi):
             return self.problem(path, f"a number {spec.bounds_text()}{unit}", value)
-        return value
+        return x
 
     def _array(self, spec: Spec, path: str, value: object):
         matrix = spec.kind == "matrix"

@@ -133,3 +133,14 @@ def test_templates_are_the_layouts_they_claim():
         np.testing.assert_allclose(other.position[:2], r.position[:2])
         assert other.spin == -r.spin
     np.testing.assert_allclose(np.linalg.norm(hexa.rotor_positions[:, :2], axis=1), 0.30, atol=1e-4)
+
+
+def test_docs_list_every_field():
+    from factorwind.vehicle.fields import TABLES
+
+    doc = (REPO / "docs" / "vehicle.md").read_text()
+    for table, specs in TABLES.items():
+        section = doc.split({"": "### Top level", "drag": "### `[drag]`", "rotor": "### `[[rotor]]`"}[table])[1]
+        section = section.split("\n### ")[0].split("\n## ")[0]
+        for spec in specs:
+            assert f"| `{spec.key}` |" in section, (table, spec.key)
