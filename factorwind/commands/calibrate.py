@@ -18,7 +18,8 @@ DESCRIPTION = (
 def add_arguments(p):
     p.add_argument("flights", nargs="+", help="flight logs (MCAP, flight-log format v1)")
     p.add_argument("-o", "--output", required=True, help="calibration file to write (TOML)")
-    p.add_argument("--vehicle", help="vehicle file or bundled name (default: the first flight's attachment)")
+    p.add_argument("--vehicle", help="vehicle file or bundled name, in place of every flight's attachment "
+                                        "(default: the first flight's attachment)")
     p.add_argument("--still-air", action="store_true", help="the air was still: wind = 0, airspeed = -ground velocity")
     p.add_argument("--fit-thrust", action="store_true",
                    help="apply the thrust-coefficient scale found from hover (it also absorbs any vertical "

@@ -22,7 +22,8 @@ DESCRIPTION = (
 def add_arguments(p):
     p.add_argument("flight", help="flight log (MCAP, flight-log format v1)")
     p.add_argument("-o", "--output", required=True, help="output MCAP with the estimate topics")
-    p.add_argument("--vehicle", help="vehicle file or bundled vehicle name (default: the flight's attachment)")
+    p.add_argument("--vehicle", help="vehicle file or bundled vehicle name, in place of the flight's attachment "
+                                        "(default: the attachment)")
     p.add_argument("--calibration", help="calibration file from 'factorwind calibrate' (coefficients and noise floors)")
     p.add_argument("--method", default="online",
                    help="online, fixed-lag or smooth, or a baseline (drag-linear, drag-rbf, "

@@ -17,7 +17,10 @@ def _g(x, digits: int = 4) -> str:
 
 
 def _vec(a) -> str:
-    return "[" + ", ".join(f"{x:.4g}" for x in np.asarray(a).ravel()) + "]"
+    a = np.asarray(a)
+    if a.ndim == 2 and np.array_equal(a, np.diag(np.diag(a))):
+        return "diag" + _vec(np.diag(a))
+    return "[" + ", ".join(f"{x:.4g}" for x in a.ravel()) + "]"
 
 
 def cautions(vehicle: Vehicle, h: Hover) -> list[str]:
@@ -62,11 +65,11 @@ def format_vehicle(vehicle: Vehicle) -> str:
              f"{_vec(v.drag.quadratic_area)} m², PX4 BCOEF {_vec(v.drag.px4_bcoef)} kg/m², "
              f"MCOEF {v.drag.px4_mcoef:g} 1/s",
              "  rotors (position relative to the centre of gravity, body FRD):",
-             f"    {'name':6} {'group':6} {'position m':>24} {'axis':>18} {'spin':4} {'D m':>6} {'c_t':>8} "
+             f"    {'name':6} {'group':6} {'position m':>26} {'axis':>18} {'spin':4} {'D m':>6} {'c_t':>8} "
              f"{'c_q':>9} {'k_q0':>8} {'k_q1':>8} {'I_r':>8} {'FM':>5} {'max rad/s':>9} partner"]
     for r, pos in zip(v.rotors, v.rotor_positions, strict=True):
         spin = "-" if r.spin is None else ("ccw" if r.spin > 0 else "cw")
-        lines.append(f"    {r.name:6} {r.group:6} {_vec(pos):>24} {_vec(r.axis):>18} {spin:4} {r.diameter:6.4g} "
+        lines.append(f"    {r.name:6} {r.group:6} {_vec(pos):>26} {_vec(r.axis):>18} {spin:4} {r.diameter:6.4g} "
                      f"{r.c_t:8.4g} {_g(r.c_q):>9} {_g(r.k_q0):>8} {r.k_q1:8.3g} {_g(r.inertia):>8} "
                      f"{_g(r.figure_of_merit, 3):>5} {_g(r.max_speed):>9} {r.coaxial_partner or '-'}")
     lines += ["", "hover (every rotor carries an equal share of the weight along its axis; momentum theory):",

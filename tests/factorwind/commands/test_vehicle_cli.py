@@ -111,11 +111,15 @@ def flights(tmp_path_factory):
     return d
 
 
-def test_an_invalid_attachment_is_an_error_only_where_it_is_used(flights):
+def test_an_invalid_attachment_is_an_error_only_where_it_is_used(flights, capsys):
     flight = read_flight(flights / "broken.mcap")  # reading no longer parses the attachment
     assert flight.esc.rotor_speed.shape[1] == 6
     with pytest.raises(VehicleError, match=r"broken\.mcap:vehicle\.toml: field 'rotor\[0\]\.c_t'"):
         _ = flight.vehicle
+    assert main(["vehicle", "check", str(flights / "broken.mcap")]) == 2
+    assert "broken.mcap:vehicle.toml: field 'rotor[0].c_t'" in _error(capsys)
+    assert main(["vehicle", "check", str(flights / "good.mcap")]) == 0
+    assert "good.mcap:vehicle.toml: vehicle 'tomic2016-hexa'" in capsys.readouterr().out
 
 
 def test_estimate_with_vehicle_replaces_the_attachment(flights, tmp_path, capsys):
