@@ -63,3 +63,13 @@ def test_missing_fields_are_written_commented_out_and_load_back_missing():
 def test_header_is_carried_over_without_the_preamble():
     text = render_vehicle(bundled_vehicle("generic-quad-x"), ["first", "  second"])
     assert header_of(text) == ["first", "  second"]
+
+
+def test_full_matrices_round_trip():
+    v = bundled_vehicle("tomic2016-hexa")
+    D = np.array([[-1.5e-4, 2e-6, 0.0], [1e-6, -1.4e-4, 3e-7], [0.0, -2e-6, -5e-5]])
+    J = np.array([[0.027, 0.001, 0.0], [0.001, 0.025, 0.0], [0.0, 0.0, 0.028]])
+    v = dataclasses.replace(v, body_inertia=J, drag=dataclasses.replace(v.drag, linear=D))
+    again = vehicle_from_toml(render_vehicle(v), "full.toml")
+    np.testing.assert_array_equal(again.drag.linear, D)
+    np.testing.assert_array_equal(again.inertia, J)
