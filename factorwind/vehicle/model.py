@@ -132,8 +132,11 @@ class Vehicle:
     def _rotor_column(self, name: str) -> np.ndarray:
         values = [getattr(r, name) for r in self.rotors]
         if any(v is None for v in values):
-            paths = [f"rotor[{k}].{name}" for k, v in enumerate(values) if v is None]
-            what = _NEED_TEXT.get(_ROTOR_SPECS[name].needed_for, "this run")
+            need = _ROTOR_SPECS[name].needed_for
+            # name every field of that kind the file lacks, not only this column: one error, not one per run
+            paths = (self.missing((need,)) if need in NEEDS else
+                     [f"rotor[{k}].{name}" for k, v in enumerate(values) if v is None])
+            what = _NEED_TEXT.get(need, "this run")
             raise VehicleError(f"{self.source}: {what} needs {_compact(paths)}, missing from the vehicle file "
                                "(see docs/vehicle.md)")
         return np.array(values, dtype=float)

@@ -87,7 +87,8 @@ def test_a_drag_only_file_needs_no_motor_figure_of_merit_inertia_c_q_or_spin():
     with pytest.raises(VehicleError, match=r"'inertia'.*'rotor\[0\.\.3\]\.spin'.*'rotor\[0\.\.3\]\.c_q'"):
         v.require(("simulate",))
     # a column the file lacks raises a clear error where it is read, never NaN
-    with pytest.raises(VehicleError, match=r"power-based estimation .*needs 'rotor\[0\.\.3\]\.k_q0'"):
+    with pytest.raises(VehicleError, match=r"power-based estimation .*needs 'rotor\[0\.\.3\]\.k_q0', "
+                                           r"'rotor\[0\.\.3\]\.inertia', 'rotor\[0\.\.3\]\.figure_of_merit'"):
         _ = v.k_q0
     with pytest.raises(VehicleError, match="'inertia'"):
         _ = v.inertia
