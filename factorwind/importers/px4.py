@@ -35,7 +35,7 @@ from scipy.spatial.transform import Rotation
 
 from factorwind.errors import FlightLogError
 from factorwind.flightlog import Flight
-from factorwind.importers.esc import motor_order, rotor_speed_from_rpm
+from factorwind.importers.esc import MOTOR1_FUNCTION, motor_order, rotor_speed_from_rpm
 from factorwind.importers.report import ImportReport, assemble_flight, vehicle_of, write_import
 from factorwind.importers.samples import Stream, check_specific_force, resample
 from factorwind.vehicle import Vehicle
@@ -301,7 +301,22 @@ def _pose_streams(log: _Log) -> list[Stream]:
     local = log.stream(topic, position=["x", "y", "z"], velocity=["vx", "vy", "vz"])
     flags = [f for f in _LOCAL_POSITION_FLAGS if f in log.topics[topic]]
     if flags:
-        ok = np.all([log.column(topic, f) != 0 for f in flags], axis=0)
+        valid = {f: log.column(topic, f) != 0 for f in flags}
+        ok = np.all(list(valid.values()), axis=0)
+        if len(ok) and not ok.any():
+            counts = ", ".join(f"{f} {np.count_nonzero(v)}" for f, v in valid.items())
+            horizontal = not any(valid.get(f, np.ones(1, bool)).any() for f in ("xy_valid", "v_xy_valid"))
+            cause = (
+                ": PX4's estimator had no horizontal position or velocity (no GPS or other horizontal "
+                "aiding; a bench or indoor log)"
+                if horizontal
+                else ""
+            )
+            raise FlightLogError(
+                f"{log.where(topic)}: no sample with a valid position and velocity (valid samples of "
+                f"{len(ok)}: {counts}){cause}; /pose needs NED position and velocity, so the log "
+                "cannot feed the estimators"
+            )
         local.keep(ok, f"flagged invalid by the estimator ({', '.join(flags)})")
     return [attitude, local.clean()]
 
@@ -361,21 +376,34 @@ def _esc(log: _Log, vehicle: Vehicle | None, report: ImportReport):
     if count == 0:
         report.missing.append(f"esc_status: esc_count is 0 throughout: {consequence}")
         return None
-    n = vehicle.n_rotors if vehicle is not None else count
-    if count != n:
+    slot_keys = [f"esc[{i}].actuator_function" for i in range(min(count, slots))]
+    if count <= slots and all(k in data for k in slot_keys):  # PX4 >= 1.14 names each slot's output
+        functions = [int(log.column(topic, k)[-1]) for k in slot_keys]
+        motor_slots = [i for i, f in enumerate(functions) if MOTOR1_FUNCTION <= f < MOTOR1_FUNCTION + 16]
+        if motor_slots and len(motor_slots) < count:
+            others = [i for i in range(count) if i not in motor_slots]
+            report.notes.append(
+                f"esc_status: ESC slots {', '.join(str(i) for i in others)} (actuator_function "
+                f"{', '.join(str(functions[i]) for i in others)}: not motors) left out; /esc holds the "
+                f"{len(motor_slots)} motors"
+            )
+        if not motor_slots:
+            motor_slots = list(range(count))
+    else:
+        functions, motor_slots = None, list(range(count))
+    n = vehicle.n_rotors if vehicle is not None else len(motor_slots)
+    if len(motor_slots) != n:
+        what = f"{count} ESCs reported" if len(motor_slots) == count else (
+            f"{len(motor_slots)} of the {count} ESCs drive motors (actuator_function)")
         raise FlightLogError(
-            f"{log.where(topic)}: field 'esc_count': {count} ESCs reported, but the vehicle "
-            f"{vehicle.name!r} has {n} rotors"
+            f"{log.where(topic)}: field 'esc_count': {what}, but the vehicle {vehicle.name!r} has {n} rotors"
         )
     if not 0 < n <= slots:
         raise FlightLogError(
             f"{log.where(topic)}: {n} ESCs expected, the topic has {slots} esc[i] entries"
         )
-    keys = [f"esc[{i}].actuator_function" for i in range(n)]  # PX4 >= 1.14
-    functions = None
-    if all(k in data for k in keys):
-        functions = [int(log.column(topic, k)[-1]) for k in keys]
-    order = motor_order(topic, n, functions, report.notes)
+    slot_functions = None if functions is None else [functions[i] for i in motor_slots]
+    order = [motor_slots[k] for k in motor_order(topic, n, slot_functions, report.notes)]
     fields = {
         "rpm": [f"esc[{i}].esc_rpm" for i in order],
         "current": [f"esc[{i}].esc_current" for i in order],

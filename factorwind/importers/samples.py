@@ -51,13 +51,16 @@ class Stream:
 
         Raises :class:`FlightLogError` when no sample is left.
         """
-        finite = np.ones(len(self), dtype=bool)
-        for v in self.arrays.values():
-            finite &= np.isfinite(v.reshape(len(v), -1)).all(axis=1)
-        self.keep(finite, "NaN or inf values")
-        self.keep(increasing(self.t_ns), "time stamp not after the previous sample's")
+        if len(self):
+            finite = np.ones(len(self), dtype=bool)
+            for v in self.arrays.values():
+                finite &= np.isfinite(v.reshape(len(v), -1)).all(axis=1)
+            self.keep(finite, "NaN or inf values")
+            self.keep(increasing(self.t_ns), "time stamp not after the previous sample's")
         if not len(self):
-            raise FlightLogError(f"{self.where}: no usable samples")
+            # the drops that emptied the stream are the reason, so they go into the one line
+            why = "; ".join(self.notes) if self.notes else "the stream holds no sample"
+            raise FlightLogError(f"{self.where}: no usable samples ({why})")
         return self
 
     @property
