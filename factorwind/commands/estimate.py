@@ -29,7 +29,12 @@ def add_arguments(p):
                         "power-nls, combined, combined-rbf, px4-ekf), or several separated by "
                         "commas (default: online)")
     p.add_argument("--sources", default=None,
-                   help="power, drag or power,drag (default: both when the flight has ESC current, else drag)")
+                   help="power, drag or power,drag (default: drag, plus power where the /esc current is measured "
+                        "and plausible for the vehicle); the run prints what it used")
+    p.add_argument("--force-source", choices=["esc", "collective_thrust", "external_wrench"], default=None,
+                   help="where the drag's external force comes from: mass x /imu - thrust with the thrust from /esc "
+                        "rotor speeds or /collective_thrust, or /external_wrench (default: /external_wrench when "
+                        "present, else the thrust from /esc, else /collective_thrust)")
     p.add_argument("--state-rate", type=float, default=None, help="wind states per second (default 5 Hz)")
     p.add_argument("--lag", type=float, default=None, help="fixed-lag window in s (default 2)")
     p.add_argument("--drag-model", choices=["linear", "px4", "rbf"], default=None,
@@ -187,16 +192,12 @@ def run(args):
             f"--method: expected some of {list(METHODS + BASELINES)}, got {args.method!r}")
     if Path(args.output).resolve() == Path(args.flight).resolve():
         raise FactorwindError(f"{args.output}: the output would overwrite the input flight")
-    if args.sources is None:
-        from factorwind.flightlog import topic_summary
+    from factorwind.sources import check_samples_used, parse_sources, select_sources
 
-        has_esc = "/esc" in topic_summary(args.flight)
-        args.sources = "power,drag" if has_esc else "drag"
-        if not has_esc and not args.quiet:
-            print(f"{args.flight}: no /esc topic: power-based estimation unavailable, drag only", file=sys.stderr)
-    sources = [s.strip() for s in args.sources.split(",")]
-    required = ["/pose"] + (["/esc"] if "power" in sources else []) + (["/imu"] if "drag" in sources else [])
-    flight, vehicle = load(args, tuple(dict.fromkeys(required)))
+    flight, vehicle = load(args, ("/pose",))
+    flight, choice = select_sources(flight, vehicle, sources=parse_sources(args.sources),
+                                    force_source=args.force_source, where=args.flight)
+    args.sources = ",".join(choice.sources)
     calibration = None
     if args.calibration:
         from factorwind.calibration import load_calibration
@@ -210,12 +211,18 @@ def run(args):
     if unwritable:
         raise FactorwindError(f"--method {','.join(baselines)}: flight-log format v1 has no topic "
                               f"{', '.join(unwritable)} to write the baseline to")
+    if not args.quiet:  # after every option is checked, so that a bad option stays a one-line error
+        for line in choice.lines():
+            print(line, file=sys.stderr)
     progress = not args.quiet and sys.stderr.isatty()
     series = [
         run_baseline(flight, m, vehicle=vehicle, calibration=calibration) if m in BASELINES
         else estimate(flight, method=m, config=config, vehicle=vehicle, calibration=calibration,
                       progress=progress)
         for m in methods]
+    for s in series:
+        if s.method in METHODS:  # an estimate that used none of a source it was asked for is not a result
+            check_samples_used(s, choice, flight, args.flight)
     write_estimates(args.output, series, flight, config)
     if args.csv:
         write_csv(args.csv, series)

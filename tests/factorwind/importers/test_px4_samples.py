@@ -48,3 +48,13 @@ def test_events_log_imports_its_four_motors_and_says_what_was_left_out(tmp_path)
     # six-rotor vehicle: the log drives four motors, and the message says so
     with pytest.raises(FlightLogError, match="4 of the 6 ESCs drive motors.*has 6 rotors"):
         import_px4(SAMPLES / "sample_px4_events.ulg", tmp_path / "g.mcap", "tomic2016-hexa")
+
+
+def test_events_log_estimate_with_no_drag_sample_exits_2_and_writes_nothing(tmp_path, capsys):
+    flight = tmp_path / "f.mcap"
+    import_px4(SAMPLES / "sample_px4_events.ulg", flight, "generic-quad-x")
+    out = tmp_path / "wind.mcap"
+    assert main(["estimate", str(flight), "--sources", "drag", "-o", str(out)]) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "source drag used no sample: /esc has a sample every 0.248 s" in last
+    assert not out.exists()
