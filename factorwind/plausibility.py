@@ -56,11 +56,8 @@ def hover_rotor_speed(vehicle) -> np.ndarray:
     return np.sqrt(hover_thrust_per_rotor(vehicle) / k)
 
 
-def hover_current(vehicle) -> np.ndarray | None:
-    """(n,) hover current, A, from the ideal hover power and the motor model; None when the vehicle
-    file has no motor model (no k_q0 or figure of merit) or the model cannot make the torque."""
-    from factors import motor
-
+def _motor_model(vehicle):
+    """(k_q0, k_q1, figure of merit) arrays, or None when the vehicle file gives no motor model."""
     try:
         k_q0, k_q1 = np.asarray(vehicle.k_q0, dtype=float), np.asarray(vehicle.k_q1, dtype=float)
         fm = np.asarray(vehicle.figure_of_merit, dtype=float)
@@ -68,6 +65,18 @@ def hover_current(vehicle) -> np.ndarray | None:
         return None
     if not (np.all(np.isfinite(k_q0)) and np.all(k_q0 > 0) and np.all(np.isfinite(fm)) and np.all(fm > 0)):
         return None
+    return k_q0, k_q1, fm
+
+
+def hover_current(vehicle) -> np.ndarray | None:
+    """(n,) hover current, A, from the ideal hover power and the motor model; None when the vehicle
+    file has no motor model (no k_q0 or figure of merit) or the model cannot make the torque."""
+    from factors import motor
+
+    model = _motor_model(vehicle)
+    if model is None:
+        return None
+    k_q0, k_q1, fm = model
     thrust = hover_thrust_per_rotor(vehicle)
     v_h = np.sqrt(thrust / (2.0 * vehicle.air_density * np.asarray(vehicle.areas)))
     torque = thrust * v_h / (fm * hover_rotor_speed(vehicle))
@@ -136,9 +145,14 @@ def current_problem(flight, vehicle, where: str = "") -> str | None:
                 "(not measured)")
     if not np.any(current != 0):
         return f"{where}/esc current: zero throughout (not measured)"
+    if _motor_model(vehicle) is None:
+        return f"vehicle {vehicle.name!r} has no motor model (k_q0, figure_of_merit), which power needs"
     expected = hover_current(vehicle)
+    if expected is None:
+        return (f"vehicle {vehicle.name!r}: its motor model (k_q0, k_q1) cannot make the hover torque "
+                "(k_q1 too large)")
     typical, _ = _typical(current)
-    if expected is None or not math.isfinite(typical):
+    if not math.isfinite(typical):
         return None
     ratio = typical / float(np.mean(expected))
     if CURRENT_RANGE[0] <= ratio <= CURRENT_RANGE[1]:

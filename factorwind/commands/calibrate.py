@@ -10,8 +10,10 @@ DESCRIPTION = (
     "Identify from flights with /wind/truth (or --still-air: wind zero) the full linear drag matrix "
     "D_l with quadratic airframe drag and force bias, PX4's BCOEF/MCOEF, the RBF inverse drag model, "
     "the thrust coefficient scale from hover, and per rotor the figure of merit (and P0 + beta P_m for "
-    "coaxial pairs), with the residual sigma the estimator should use. Prints a fit report naming "
-    "what the data could not determine; writes a calibration file for 'estimate --calibration'."
+    "coaxial pairs), with the residual sigma the estimator should use. The force is the one 'estimate' "
+    "uses (/external_wrench when present, else mass x /imu - thrust; --force-source chooses). Prints a fit "
+    "report naming what the data could not determine, what is unphysical and what the file then holds; "
+    "writes a calibration file for 'estimate --calibration'."
 )
 
 
@@ -20,6 +22,12 @@ def add_arguments(p):
     p.add_argument("-o", "--output", required=True, help="calibration file to write (TOML)")
     p.add_argument("--vehicle", help="vehicle file or bundled name (default: the first flight's attachment)")
     p.add_argument("--still-air", action="store_true", help="the air was still: wind = 0, airspeed = -ground velocity")
+    p.add_argument("--sources", default=None,
+                   help="drag (drag only: no motor model or figure of merit needed or fitted) or power,drag "
+                        "(default: power,drag where the /esc current is measured and plausible, else drag)")
+    p.add_argument("--force-source", choices=["esc", "collective_thrust", "external_wrench"], default=None,
+                   help="where the external force comes from, as in 'estimate' (default: /external_wrench when "
+                        "present, else mass x /imu - thrust from /esc, else from /collective_thrust)")
     p.add_argument("--fit-thrust", action="store_true",
                    help="apply the thrust-coefficient scale found from hover (it also absorbs any vertical "
                         "accelerometer bias of the training flight; see the report)")
@@ -29,16 +37,35 @@ def add_arguments(p):
 
 def run(args):
     from factorwind.calibration import calibrate
+    from factorwind.errors import CalibrationError
     from factorwind.flightlog import read_flight
+    from factorwind.sources import SourceError, parse_sources, select_sources
     from factorwind.vehicle import resolve_vehicle
 
-    required = ("/imu", "/pose") if args.still_air else ("/imu", "/pose", "/wind/truth")
+    sources = parse_sources(args.sources)
+    if sources is not None and "drag" not in sources:
+        raise SourceError("--sources: calibrate always fits the drag: expected drag or power,drag, "
+                          f"got {args.sources!r}")
+    required = ("/pose",) if args.still_air else ("/pose", "/wind/truth")
     flights = [read_flight(f, required=required) for f in args.flights]
-    vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
-    cal, report = calibrate(flights, vehicle, still_air=args.still_air, rbf_centres=args.rbf_centres,
-                            fit_thrust=args.fit_thrust)
+    vehicle = resolve_vehicle(args.vehicle) if args.vehicle else flights[0].vehicle
+    if vehicle is None:
+        raise CalibrationError(f"{args.flights[0]}: no vehicle.toml attachment; pass --vehicle FILE")
+    chosen, lines = [], []
+    for name, flight in zip(args.flights, flights, strict=True):
+        used, choice = select_sources(flight, vehicle, sources=sources, force_source=args.force_source, where=name)
+        chosen.append((used, choice))
+        lines += ([f"{name}:"] if len(flights) > 1 else []) + choice.lines()
+    # every flight must feed the power fit for it to run: one without usable current makes it drag-only
+    fit_sources = ("power", "drag") if all("power" in c.sources for _, c in chosen) else ("drag",)
+    if fit_sources == ("drag",) and any("power" in c.sources for _, c in chosen):
+        lines.append("  note: power model not fitted: not every flight has a usable /esc current")
+    cal, report = calibrate([u for u, _ in chosen], vehicle, still_air=args.still_air, rbf_centres=args.rbf_centres,
+                            fit_thrust=args.fit_thrust, sources=fit_sources)
     cal.write(args.output)
     if not args.quiet:
+        for line in lines:
+            print(line, file=sys.stderr)
         print(report.format())
         print(f"wrote {args.output}", file=sys.stderr)
     return 0
