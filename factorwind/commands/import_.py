@@ -1,4 +1,4 @@
-"""``factorwind import``: a PX4 ULog, Blackbird flight or ROS 2 bag → a flight log (format v1)."""
+"""``factorwind import``: a PX4 ULog, Blackbird flight, ROS 2 bag or CSV table → a flight log (format v1)."""
 
 from __future__ import annotations
 
@@ -8,29 +8,31 @@ import sys
 from factorwind.errors import FactorwindError
 
 NAME = "import"
-HELP = "convert a PX4 ULog, Blackbird flight or ROS 2 bag into a flight log (MCAP)"
+HELP = "convert a PX4 ULog, Blackbird flight, ROS 2 bag or CSV table into a flight log (MCAP)"
 DESCRIPTION = (
     "Convert the input's frames, units and times into flight-log format v1 (NED / FRD, SI, ns) and "
     "print what was found and what is missing. Formats: px4 (PX4 .ulg), blackbird (a Blackbird "
     "flight folder with data.hdf5 and stamped_groundtruth_imu.txt), ros2 (ROS 2 MCAP bag with "
-    "sensor_msgs/Imu, nav_msgs/Odometry and an ESC topic). See docs/importers.md."
+    "sensor_msgs/Imu, nav_msgs/Odometry and an ESC topic), table (a CSV log whose columns, frames, units and "
+    "quaternion convention a --map file declares; docs/examples/table-map.toml). See docs/importers.md."
 )
 
-FORMATS = ("px4", "blackbird", "ros2")
+FORMATS = ("px4", "blackbird", "ros2", "table")
 # option -> the formats it applies to (argparse cannot scope options to a positional's value)
 _FORMAT_OPTIONS = {
     "salvage": ("px4",),
     "topic": ("ros2",),
     "stamp": ("ros2",),
     "twist_frame": ("ros2",),
+    "map": ("table",),
 }
-_DEPENDENCY = {"px4": "pyulog", "blackbird": "h5py", "ros2": "mcap-ros2-support"}
+_DEPENDENCY = {"px4": "pyulog", "blackbird": "h5py", "ros2": "mcap-ros2-support", "table": "numpy"}
 
 
 def add_arguments(p):
     p.add_argument("format", choices=FORMATS, help="input format")
     p.add_argument(
-        "input", help="input file (px4: .ulg; ros2: .mcap bag or its folder) or folder (blackbird)"
+        "input", help="input file (px4: .ulg; ros2: .mcap bag or its folder; table: .csv) or folder (blackbird)"
     )
     p.add_argument("-o", "--output", required=True, help="flight log to write (MCAP)")
     p.add_argument(
@@ -38,6 +40,8 @@ def add_arguments(p):
         help="vehicle file or bundled vehicle name to attach (blackbird: default blackbird-quad)",
     )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--map", help="table: the map file (TOML) naming the columns of each topic, their frames and "
+                                 "units (see docs/examples/table-map.toml)")
     p.add_argument(
         "--salvage",
         action="store_true",
@@ -91,6 +95,8 @@ def _importer(fmt: str):
     try:
         if fmt == "px4":
             from factorwind.importers.px4 import import_px4 as function
+        elif fmt == "table":
+            from factorwind.importers.table import import_table as function
         elif fmt == "blackbird":
             from factorwind.importers.blackbird import import_blackbird as function
         else:
@@ -105,7 +111,12 @@ def _importer(fmt: str):
 def run(args):
     _check_options(args)
     function = _importer(args.format)
-    if args.format == "px4":
+    if args.format == "table" and not args.map:
+        raise FactorwindError("import table: --map MAP.toml is required (it names the columns, frames and units; "
+                              "see docs/examples/table-map.toml)")
+    if args.format == "table":
+        report = function(args.input, args.output, args.map, args.vehicle)
+    elif args.format == "px4":
         report = function(args.input, args.output, args.vehicle, salvage=args.salvage)
     elif args.format == "blackbird":  # its default vehicle is the bundled blackbird-quad
         vehicle = {} if args.vehicle is None else {"vehicle": args.vehicle}
