@@ -161,7 +161,7 @@ def summary_lines(series) -> list[str]:
         lines.append(f"  power: {s['power_used']} rotor samples used, {s['power_vortex_ring']} in the vortex ring "
                      f"state and {s['power_windmill']} windmilling (excluded), {s['power_invalid']} invalid")
     if "drag_samples" in s:
-        lines.append(f"  drag: {s['drag_samples']} IMU samples in {s['drag_intervals']} intervals")
+        lines.append(f"  drag: {s['drag_samples']} force samples in {s['drag_intervals']} intervals")
     if s.get("calibration"):
         lines.append("  self-calibration, last epoch (? = not determined by the data: σ above half its prior σ):")
     for name, c in s.get("calibration", {}).items():
