@@ -36,7 +36,7 @@ MIN_SPINNING = 10
 SPEED_UNITS = {"rpm": 60.0 / (2.0 * math.pi), "deg/s": 180.0 / math.pi, "rev/s (Hz)": 1.0 / (2.0 * math.pi)}
 """Rotor-speed units mistaken for rad/s, by the factor they read high (rpm: ×9.55)."""
 
-CURRENT_UNITS = {"mA": 1000.0, "cA (10 mA)": 100.0}
+CURRENT_UNITS = {"mA": 1000.0}
 """Current units mistaken for A, by the factor they read high."""
 
 

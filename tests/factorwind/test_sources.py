@@ -85,6 +85,7 @@ def test_external_wrench_is_named_as_the_force_and_can_be_bypassed(sim, tmp_path
     code, err = _run(capsys, flight, "--sources", "drag", "-o", str(tmp_path / "o.mcap"))
     assert code == 0, err
     assert "force: /external_wrench; Σϖ for the drag model from /esc" in err
+    assert "force samples in" in err and "IMU samples" not in err
     code, err = _run(capsys, flight, "--sources", "drag", "--force-source", "esc", "-o", str(tmp_path / "o.mcap"))
     assert code == 0 and "force: mass × /imu − thrust; thrust from /esc" in err, err
 
