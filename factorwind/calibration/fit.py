@@ -244,7 +244,7 @@ def calibrate(flights, vehicle=None, *, still_air=False, rbf_centres=64, affine_
     force = _concat([p[0] for p in per])
     n_bins = len(force["ma"])
     if n_bins < MIN_BINS:
-        raise CalibrationError(f"calibration needs at least {MIN_BINS * BIN:g} s of IMU, pose and ESC data, "
+        raise CalibrationError(f"calibration needs at least {MIN_BINS * BIN:g} s of force, pose and thrust data, "
                                f"got {n_bins * BIN:.1f} s")
     report = FitReport()
     cal = Calibration(vehicle=vehicle.name, n_rotors=vehicle.n_rotors)
