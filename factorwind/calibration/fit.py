@@ -339,24 +339,20 @@ def calibrate(flights, vehicle=None, *, still_air=False, rbf_centres=64, affine_
     Xp[:, 2] = -np.r_[vx, vy] * np.sqrt(rho / 1.225)
     fit, params, _ = _lstsq("PX4 drag (specific force xy) [m/s²]", Xp, np.r_[ax, ay],
                             ["inv_bcoef_x", "inv_bcoef_y", "mcoef"], ["inv_bcoef_x", "inv_bcoef_y"], {})
-    nominal_b = np.asarray(vehicle.drag.px4_bcoef, dtype=float)
     bcoef = np.empty(2)
     dropped = {u[0]: k for k, u in enumerate(fit.undetermined)}
+    # 1/BCOEF at or below 1e-3 m²/kg (BCOEF 1000 kg/m²: no airframe drag the data show) is written as 1000;
+    # clearly below zero it is also unphysical (the quadratic drag would push along the airspeed)
     for j, a in enumerate("xy"):
-        name, held = f"inv_bcoef_{a}", f"BCOEF_{a.upper()} = the vehicle's {nominal_b[j]:g} kg/m²"
+        name, held = f"inv_bcoef_{a}", f"BCOEF_{a.upper()} = 1000 kg/m² (no airframe drag)"
         value = params[name]
+        bcoef[j] = 1.0 / value if value > 1e-3 else 1000.0
         if name in dropped:
             fit.undetermined[dropped[name]] = (*fit.undetermined[dropped[name]][:2], held)
-            bcoef[j] = nominal_b[j]
-        elif value < 0:
+        elif value < -1e-3:
             fit.mark(name, f"fitted {value:.3g} m²/kg, negative: a negative ballistic coefficient is unphysical", held)
-            bcoef[j] = nominal_b[j]
-        elif value < 1e-3:
-            fit.mark(name, f"fitted {value:.3g} m²/kg: BCOEF above 1000 kg/m², no measurable airframe drag",
-                     f"BCOEF_{a.upper()} = 1000 kg/m²")
-            bcoef[j] = 1000.0
-        else:
-            bcoef[j] = 1.0 / value
+        elif value <= 1e-3:
+            fit.mark(name, f"fitted {value:.3g} m²/kg: BCOEF above 1000 kg/m², no measurable airframe drag", held)
     cal.px4_bcoef = bcoef
     if params["mcoef"] < 0:
         fit.mark("mcoef", f"fitted {params['mcoef']:.3g} 1/s, negative: rotor drag would push along the airspeed",

@@ -50,7 +50,8 @@ def test_wrong_wind_truth_gives_fits_marked_unphysical_and_the_file_holds_what_t
     for i, axis in enumerate("xyz"):
         if f"D_{axis}{axis} (fitted +" in report:  # the row the report says the file holds
             np.testing.assert_allclose(cal.drag_linear[i], v.drag.linear[i])
-    np.testing.assert_allclose(cal.px4_bcoef, v.drag.px4_bcoef)
+    assert np.all(cal.px4_bcoef == 1000.0)  # the file holds what the report says: no airframe drag
+    assert "the file holds BCOEF_X = 1000 kg/m² (no airframe drag)" in report
     if "CdS_z (fitted" in report:
         assert cal.drag_quadratic_area[2] == 0.0
 
