@@ -110,7 +110,7 @@ def report_lines(s: RunSummary) -> list[str]:
         lines.append(f"  power: {p.used} rotor samples used, {p.vortex_ring} in the vortex ring state and "
                      f"{p.windmill} windmilling (excluded), {p.invalid} invalid")
     if s.drag is not None:
-        lines.append(f"  drag: {s.drag.samples} IMU samples in {s.drag.intervals} intervals")
+        lines.append(f"  drag: {s.drag.samples} force samples in {s.drag.intervals} intervals")
     if s.calibration:
         lines.append("  self-calibration, last epoch (? = not determined by the data: σ above half its prior σ):")
     for name, c in s.calibration.items():
