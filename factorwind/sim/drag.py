@@ -6,7 +6,9 @@
 (:func:`factors.drag.linear_drag_force`), v_r,B = Rᵀ(ṙ − v_w) the airspeed in
 the body frame (m/s), Σϖ the sum of rotor speeds (rad/s), and ``C_D S`` the
 per-axis drag areas (m²) of :attr:`Mismatch.drag_area`: the bluff-body drag
-that makes the true force not exactly linear.  The external torque is zero:
+that makes the true force not exactly linear.  :attr:`Mismatch.linear_drag_scale`
+multiplies ``D_l`` (1 by default; 0 leaves the rotors' H-force as the only
+linear drag).  The external torque is zero:
 the force acts at the centre of gravity (the paper neglects m_e, Sec. III).
 """
 
@@ -18,10 +20,12 @@ from factors.drag import linear_drag_force
 
 
 class BodyDrag:
-    """Airframe drag of one vehicle with the quadratic mismatch ``drag_area`` (3,) m²."""
+    """Airframe drag of one vehicle with the quadratic mismatch ``drag_area`` (3,) m² and a factor on D_l."""
 
-    def __init__(self, vehicle, drag_area=(0.0, 0.0, 0.0)):
+    def __init__(self, vehicle, drag_area=(0.0, 0.0, 0.0), linear_scale=1.0):
         self.linear = np.asarray(vehicle.drag.linear, dtype=float)
+        if linear_scale != 1.0:
+            self.linear = self.linear * float(linear_scale)
         self.quadratic = 0.5 * vehicle.air_density * np.asarray(drag_area, dtype=float)  # N/(m/s)²
 
     def force(self, airspeed_body, omega_sum):

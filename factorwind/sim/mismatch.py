@@ -21,6 +21,28 @@ vehicle file in one documented way (``docs/simulator.md`` lists them):
     added to the linear model of eq. (15):
     ``f_e = D_l v_r,B Σϖ − ½ ρ C_D S ⊙ v_r,B ‖v_r,B‖``, so that drag is
     not exactly linear in the airspeed.
+``linear_drag_scale``
+    Factor on the vehicle file's linear drag ``D_l`` in the truth (default 1).
+    With 0 and ``rotor_drag`` on, the airframe's linear drag is replaced by the
+    rotors' H-force, as in RotorPy.
+
+Rotor aerodynamics the estimators do not model (all off by default; the
+formulas are in :mod:`factorwind.sim.rotors`):
+
+``rotor_drag``
+    k_d, N/(rad/s · m/s): the blade-flapping (H-force) drag of every rotor,
+    ``f_k = −k_d ϖ_k v_∥,k`` with v_∥,k the in-plane part of the rotor's
+    airspeed (body frame), acting at the hub (so also a torque r_k × f_k);
+    RotorPy's rotor drag.
+``translational_lift``
+    k_h, N/(m/s)²: thrust gain with in-plane airspeed, ``T_k += k_h V_xy,k²``
+    (RotorPy's translational lift).
+``inflow_thrust``
+    s, dimensionless: blade-element thrust of a fixed-pitch rotor at its
+    rotor speed, ``T_k / T_h,k = 1 − s (λ_k − λ_h,k) / λ_h,k`` with the
+    momentum-theory inflow ratio λ = (v_i + V_c) / (ϖR) (λ_h at hover), so
+    thrust falls in a climb and rises when the inflow drops (s ≈ 1 for
+    typical blades: s = σ a λ_h / (4 C_T)).
 """
 
 from __future__ import annotations
@@ -34,18 +56,31 @@ from scipy.signal import lfilter
 
 @dataclass(frozen=True)
 class Mismatch:
-    """Model-mismatch knobs; defaults are mild but non-zero (coaxial wake off)."""
+    """Model-mismatch knobs; defaults are mild but non-zero (coaxial wake and rotor aerodynamics off)."""
 
     fm_drift: float = 0.03  # relative standard deviation of the figure of merit
     fm_drift_time: float = 60.0  # s, correlation time of the figure-of-merit drift
     coaxial_wake: float = 0.0  # k, lower-rotor extra inflow per upper-rotor v_i
     drag_area: tuple[float, float, float] = (0.02, 0.02, 0.04)  # m², C_D S per body axis
+    linear_drag_scale: float = 1.0  # factor on the vehicle file's D_l
+    rotor_drag: float = 0.0  # k_d, N/(rad/s m/s): H-force per rotor
+    translational_lift: float = 0.0  # k_h, N/(m/s)²: thrust gain per rotor
+    inflow_thrust: float = 0.0  # s: thrust slope in the inflow ratio
 
     def __post_init__(self):
         if self.fm_drift < 0 or self.fm_drift_time <= 0 or self.coaxial_wake < 0:
             raise ValueError("Mismatch needs fm_drift >= 0, fm_drift_time > 0, coaxial_wake >= 0")
         if len(self.drag_area) != 3 or min(self.drag_area) < 0:
             raise ValueError("Mismatch.drag_area needs three non-negative areas in m^2")
+        for name in ("linear_drag_scale", "rotor_drag", "translational_lift", "inflow_thrust"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"Mismatch.{name} must be a finite number >= 0, got {value!r}")
+
+    @property
+    def thrust_law(self) -> bool:
+        """Whether the rotors' thrust departs from the static T_h (a thrust knob is on)."""
+        return self.inflow_thrust > 0 or self.translational_lift > 0
 
     @classmethod
     def none(cls) -> Mismatch:
@@ -62,6 +97,10 @@ class Mismatch:
                 "fm_drift_time": "s",
                 "coaxial_wake": "1",
                 "drag_area": "m^2",
+                "linear_drag_scale": "1",
+                "rotor_drag": "N/(rad/s m/s)",
+                "translational_lift": "N/(m/s)^2",
+                "inflow_thrust": "1",
             },
         }
 

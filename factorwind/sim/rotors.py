@@ -20,18 +20,79 @@ an axial inflow ``k v_i,u s`` to its climb rate, ``V_c,l ← V_c,l + k v_i,u s``
 where the sweep factor ``s = exp(−(d / R)²)`` with ``d = Δz V_xy,u / (v_i,u + V_c,u)``
 is how far the in-plane flow carries the upper wake sideways (relative to the
 rotor radius R) while it travels the axial separation Δz between the disks.
+
+Rotor aerodynamics beyond the estimators' models (Mismatch knobs, off by default):
+
+* **H-force** (blade flapping, RotorPy's rotor drag): each rotor feels
+  ``f_k = −k_d ϖ_k v_∥,k`` at its hub, with ``v_k = v_r,B + ω × r_k`` its
+  airspeed (body) and ``v_∥,k = v_k − (v_k · a_k) a_k`` the in-plane part;
+  the body also gets the torque ``r_k × f_k``.  Not charged to the shaft power.
+* **Thrust law**: the thrust at rotor speed ϖ is ``T = τ T_h`` with the ratio τ
+  solving, together with momentum theory at that thrust
+  (``T = 2 ρ A v_i U``, U = sqrt(V_xy² + (v_i + V_c)²)),
+
+      τ = 1 + s − s (v_i + V_c) / v_h + k_h V_xy² / T_h
+
+  — the blade-element thrust of a fixed-pitch rotor, linear in the inflow
+  ratio λ = (v_i + V_c) / (ϖR) about its hover value λ_h = v_h / (ϖR)
+  (``inflow_thrust`` s), plus RotorPy's translational lift (k_h).  In x = v_i / v_h
+  the solve is one monotone equation (for v_i + V_c ≥ 0): ``x U/v_h = τ(x)``;
+  in pure axial flow it has the closed form
+  ``u = (−(s v_h − V_c) + sqrt((s v_h − V_c)² + 4 (1 + s) v_h²)) / 2``, u = v_i + V_c.
+  The recorded v_i and P_a are then momentum theory at the thrust τ T_h, i.e.
+  with v_h replaced by v_h √τ.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import float64, vectorize
 
 from factors import kinematics, momentum, motor
 from factorwind.errors import FactorwindError
 
 ESC_TIME_CONSTANT = 0.025  # s, first-order speed loop of a typical BLDC ESC under load
+_MAX_ITER = 80
+_RTOL = 1e-14
+
+
+@vectorize([float64(float64, float64, float64, float64, float64)], cache=True)
+def _thrust_ratio_ufunc(v_h, v_xy, v_c, slope, lift):
+    """τ = T / T_h of the thrust law (module docstring); ``lift`` is k_h V_xy² / T_h."""
+    if not v_h > 0.0:
+        return 1.0
+    a2 = (v_xy / v_h) ** 2
+    c = v_c / v_h
+    base = 1.0 + slope + lift - slope * c  # τ at x = 0
+    if not base > 0.0:
+        return 0.0  # the law leaves no thrust (a climb far beyond the hover inflow)
+    lo, hi = 0.0, max(0.0, -c) + 1.0
+    for _ in range(_MAX_ITER):  # grow the top until h(hi) >= 0
+        if hi * math.sqrt(a2 + (hi + c) ** 2) - base + slope * hi >= 0.0:
+            break
+        hi *= 2.0
+    x = min(1.0, hi)
+    for _ in range(_MAX_ITER):
+        u = math.sqrt(a2 + (x + c) ** 2)
+        h = x * u - base + slope * x
+        if h < 0.0:
+            lo = x
+        else:
+            hi = x
+        dh = u + (x * (x + c) / u if u > 0.0 else 0.0) + slope
+        if dh > 0.0:
+            step = h / dh
+            x_new = x - step
+            if lo <= x_new <= hi:
+                x = x_new
+                if abs(step) <= _RTOL * max(x, 1e-300):
+                    break
+                continue
+        x = 0.5 * (lo + hi)
+    return x * math.sqrt(a2 + (x + c) ** 2)
 
 
 class RotorAero(NamedTuple):
@@ -90,19 +151,23 @@ class RotorSet:
         *,
         coaxial_wake=0.0,
         initial=None,
+        thrust_ratio=None,
     ):
         """Momentum theory at the rotors' true airspeed, vectorised over N samples.
 
         R_bn (N, 3, 3) body → NED; velocity_ned, wind_ned (N, 3) m/s;
         omega_body (N, 3) rad/s; rotor_speed (N, n) rad/s; ``coaxial_wake`` the
         coupling k (see the module docstring); ``initial`` a v_i guess
-        broadcastable to (N, n).  Returns :class:`RotorAero`.
+        broadcastable to (N, n); ``thrust_ratio`` (N, n) τ = T / T_h of the
+        thrust law (None: T = T_h).  Returns :class:`RotorAero`.
         """
         v_rotor = kinematics.rotor_air_velocity(
             R_bn, velocity_ned, wind_ned, omega_body, self.positions, self.body_to_rotor
         )
         v_xy, _, v_c = kinematics.split_axial(v_rotor)
         v_h = momentum.hover_induced_velocity(self.diameters, self.c_t, rotor_speed)
+        if thrust_ratio is not None:
+            v_h = v_h * np.sqrt(thrust_ratio)  # momentum theory at the thrust τ T_h
         v_i = momentum.induced_velocity(v_h, v_xy, v_c, initial=initial)
         if coaxial_wake and self.lower.size:
             u, l = self.upper, self.lower
@@ -116,6 +181,45 @@ class RotorSet:
             )
         power = momentum.aero_power(self.rho, self.areas, v_h, v_xy, v_c, v_i)
         return RotorAero(v_i, v_xy, v_c, power)
+
+    def thrust_ratio(
+        self,
+        R_bn,
+        velocity_ned,
+        wind_ned,
+        omega_body,
+        rotor_speed,
+        *,
+        inflow_thrust=0.0,
+        translational_lift=0.0,
+    ):
+        """τ = T / T_h (N, n) of the thrust law at the rotors' true airspeed (module docstring).
+
+        Arguments as :meth:`aerodynamics`; ``inflow_thrust`` the slope s,
+        ``translational_lift`` k_h in N/(m/s)².  The coaxial wake does not enter it.
+        """
+        v_rotor = kinematics.rotor_air_velocity(
+            R_bn, velocity_ned, wind_ned, omega_body, self.positions, self.body_to_rotor
+        )
+        v_xy, _, v_c = kinematics.split_axial(v_rotor)
+        v_h = momentum.hover_induced_velocity(self.diameters, self.c_t, rotor_speed)
+        t_h = self.thrust_coeff * np.square(rotor_speed)
+        lift = translational_lift * np.square(v_xy) / np.maximum(t_h, 1e-300)
+        return _thrust_ratio_ufunc(v_h, v_xy, v_c, float(inflow_thrust), lift)
+
+    def h_force(self, airspeed_body, omega_body, rotor_speed, rotor_drag):
+        """H-force of the rotors: (force (N, 3) N, torque (N, 3) N m), body FRD, summed over rotors.
+
+        ``airspeed_body`` v_r,B (N, 3) m/s, ``omega_body`` (N, 3) rad/s,
+        ``rotor_speed`` (N, n) rad/s, ``rotor_drag`` k_d in N/(rad/s · m/s):
+        ``f_k = −k_d ϖ_k v_∥,k`` at the hub r_k, torque ``Σ r_k × f_k``.
+        """
+        v = np.asarray(airspeed_body, dtype=float)[:, None, :] + np.cross(
+            np.asarray(omega_body, dtype=float)[:, None, :], self.positions
+        )
+        inplane = v - np.einsum("nkj,kj->nk", v, self.axes)[..., None] * self.axes
+        f = (-rotor_drag * np.asarray(rotor_speed, dtype=float))[..., None] * inplane
+        return f.sum(axis=1), np.cross(self.positions, f).sum(axis=1)
 
     def motor_torque(self, rotor_speed, rotor_acceleration, power, figure_of_merit):
         """τ_m = I_r ϖ̇ + P_a / (FM ϖ) (eqs. 11, 14), N m; arrays (N, n)."""

@@ -14,6 +14,13 @@ reaction torque ``−spin (I_r ϖ̇ + q ϖ²) a`` inside a block: its drag-torqu
 coefficient ``q = P_a / (FM ϖ³)`` of each rotor is predicted at the block's
 start from the block's known wind with the vehicle state held (50 ms), while
 ϖ and ϖ̇ enter exactly.  ``docs/simulator.md`` gives the resulting error.
+With a thrust-law knob on (:class:`~factorwind.sim.mismatch.Mismatch`), the
+thrust ratio τ = T / T_h of each step is predicted the same way (held state,
+the block's known wind); the recorded v_i and P_a are momentum theory at the
+applied thrust.
+
+Contact faults (:mod:`factorwind.sim.faults`) add their force at the centre
+of gravity in every step; ESC faults change the recorded ``/esc`` stream.
 """
 
 from __future__ import annotations
@@ -30,11 +37,18 @@ from factorwind.errors import FactorwindError
 from factorwind.flightlog import Esc, Flight, Imu, Pose, Wind, write_flight
 from factorwind.sim.controller import Controller
 from factorwind.sim.drag import BodyDrag
+from factorwind.sim.faults import (
+    ContactForces,
+    apply_esc_faults,
+    check_faults,
+    contact_series_json,
+    episodes_json,
+)
 from factorwind.sim.mismatch import Mismatch
 from factorwind.sim.rigid_body import RigidBody, matrix_to_quat, quat_from_yaw, quat_to_matrix
 from factorwind.sim.rotors import RotorSet
 from factorwind.sim.scenarios import Scenario, get_scenario
-from factorwind.sim.sensors import IMU_RATE, SensorNoise, measure
+from factorwind.sim.sensors import IMU_RATE, POSE_DECIMATION, SensorNoise, measure
 from factorwind.sim.wind import CompositeWind, split_uniform
 from factorwind.vehicle import Vehicle, bundled_vehicle, resolve_vehicle
 
@@ -52,9 +66,12 @@ class SimResult:
 
     time (N,) s; position, velocity (N, 3) NED m, m/s; orientation (N, 4)
     ``[w, x, y, z]`` body → NED; omega (N, 3) body rad/s; specific_force
-    (N, 3) body m/s², the noise-free accelerometer (f + f_e)/M; wind (N, 3)
-    NED m/s, the true wind at the vehicle; external_force (N, 3) body N, the
-    true airframe drag f_e; rotor_speed (N, n) rad/s; rotor_acceleration
+    (N, 3) body m/s², the noise-free accelerometer (f + f_e + f_c)/M; wind
+    (N, 3) NED m/s, the true wind at the vehicle; external_force (N, 3) body
+    N, the true aerodynamic force besides thrust f_e (airframe drag, plus the
+    rotors' H-force when that knob is on); contact_force (N, 3) body N, the
+    true contact force f_c of the faults (zero without); rotor_speed (N, n)
+    rad/s; rotor_acceleration
     (N, n) rad/s²; thrust (N, n) N; induced_velocity (N, n) m/s; aero_power
     (N, n) W (momentum theory at the true airspeed, with the coaxial wake
     coupling if on); figure_of_merit (N, n), the true (drifting) FM;
@@ -63,7 +80,9 @@ class SimResult:
     controller tracked.
 
     ``sensors``: {topic: {"t_ns": int64 (M,), field: (M, ...)}} for ``/imu``,
-    ``/esc``, ``/pose``, ``/wind/truth`` (see :func:`factorwind.sim.sensors.measure`).
+    ``/esc``, ``/pose``, ``/wind/truth`` (see :func:`factorwind.sim.sensors.measure`;
+    ``/esc`` with the ESC faults applied).  ``faults``: the faults flown;
+    ``fault_episodes``: their truth records (:func:`factorwind.sim.faults.episodes_json`).
     """
 
     scenario: str
@@ -79,6 +98,7 @@ class SimResult:
     specific_force: np.ndarray
     wind: np.ndarray
     external_force: np.ndarray
+    contact_force: np.ndarray
     rotor_speed: np.ndarray
     rotor_acceleration: np.ndarray
     thrust: np.ndarray
@@ -90,6 +110,8 @@ class SimResult:
     reference_position: np.ndarray
     reference_yaw: np.ndarray
     sensors: dict = field(default_factory=dict, repr=False)
+    faults: tuple = ()
+    fault_episodes: list = field(default_factory=list, repr=False)
 
     @property
     def time_ns(self) -> np.ndarray:
@@ -102,14 +124,25 @@ class SimResult:
         return np.einsum("nji,nj->ni", quat_to_matrix(self.orientation), self.velocity - self.wind)
 
     def metadata(self) -> dict[str, object]:
-        """The flight log's metadata: generator, scenario, seed, sensor_noise, mismatch (JSON)."""
-        return {
+        """The flight log's metadata: generator, scenario, seed, sensor_noise, mismatch, faults (JSON).
+
+        ``faults`` is the list of :attr:`fault_episodes` (``[]`` without);
+        ``contact_force``, present only when a contact acts, the true contact
+        force in body FRD N at the pose rate while it acts
+        (:func:`factorwind.sim.faults.contact_series_json`).
+        """
+        meta = {
             "generator": GENERATOR,
             "scenario": self.scenario,
             "seed": int(self.seed),
             "sensor_noise": json.dumps(self.sensor_noise.to_json()),
             "mismatch": json.dumps(self.mismatch.to_json()),
+            "faults": json.dumps(self.fault_episodes),
         }
+        series = contact_series_json(self.contact_force, self.time_ns, POSE_DECIMATION)
+        if series is not None:
+            meta["contact_force"] = json.dumps(series, separators=(",", ":"))
+        return meta
 
     def flight(self):
         """The sensor streams as a :class:`~factorwind.flightlog.Flight` (vehicle, metadata)."""
@@ -162,6 +195,7 @@ def simulate(
     progress: bool = False,
     sensor_noise: SensorNoise | None = None,
     mismatch: Mismatch | None = None,
+    faults=None,
 ) -> SimResult:
     """Simulate a scenario and return its :class:`SimResult`.
 
@@ -171,7 +205,9 @@ def simulate(
     or a bundled vehicle name.  ``seed`` fixes every random draw (wind,
     figure-of-merit drift, sensor noise).  ``duration`` (s) overrides the
     scenario's length.  ``sensor_noise`` / ``mismatch`` override the
-    scenario's.  ``progress`` shows a tqdm bar on stderr.
+    scenario's; ``faults`` (a sequence of :mod:`factorwind.sim.faults`
+    objects) replaces the scenario's faults (``()``: the same flight without
+    them).  ``progress`` shows a tqdm bar on stderr.
     """
     if isinstance(scenario, str):
         scenario = get_scenario(scenario)
@@ -193,19 +229,26 @@ def simulate(
     except ValueError as exc:
         raise FactorwindError(str(exc)) from None
     setup = scenario.build(t, _rng(seed, f"{scenario.name}/scenario"), veh)
+    flown = check_faults(setup.faults if faults is None else faults, veh.n_rotors)
     rotors = RotorSet(veh)
+    mm = scenario.mismatch
     plant = _Plant(
         vehicle=veh,
         rotors=rotors,
         controller=controller,
-        drag=BodyDrag(veh, scenario.mismatch.drag_area),
-        figure_of_merit=scenario.mismatch.figure_of_merit(
-            veh.figure_of_merit, t, _rng(seed, "mismatch/fm")
-        ),
-        coaxial_wake=scenario.mismatch.coaxial_wake,
+        drag=BodyDrag(veh, mm.drag_area, mm.linear_drag_scale),
+        figure_of_merit=mm.figure_of_merit(veh.figure_of_merit, t, _rng(seed, "mismatch/fm")),
+        coaxial_wake=mm.coaxial_wake,
+        rotor_drag=mm.rotor_drag,
+        thrust_law=(mm.inflow_thrust, mm.translational_lift) if mm.thrust_law else None,
+        contacts=ContactForces.build(flown, t),
     )
     states = _fly(plant, setup, t, progress)
     fm, speed = plant.figure_of_merit, states["rotor_speed"]
+    thrust = rotors.thrust_coeff * speed**2
+    ratio = states.pop("thrust_ratio", None)
+    if ratio is not None:
+        thrust = thrust * ratio
     torque = rotors.motor_torque(speed, states["rotor_acceleration"], states["aero_power"], fm)
     result = SimResult(
         scenario=scenario.name,
@@ -215,20 +258,30 @@ def simulate(
         mismatch=scenario.mismatch,
         time=t,
         figure_of_merit=fm,
-        thrust=rotors.thrust_coeff * speed**2,
+        thrust=thrust,
         motor_torque=torque,
         rotor_current=rotors.current(torque, t),
         reference_position=setup.reference.position,
         reference_yaw=setup.reference.yaw,
+        faults=flown,
         **states,
     )
     result.sensors = measure(result, scenario.sensor_noise, _rng(seed, "sensors"))
+    notes = []
+    if any(f.kind in ("stuck-esc", "dropped-esc") for f in flown):
+        result.sensors["/esc"], notes = apply_esc_faults(result.sensors["/esc"], flown)
+    names = [r.name for r in veh.rotors]
+    result.fault_episodes = episodes_json(flown, result.contact_force, t, names, notes)
     return result
 
 
 @dataclass(frozen=True)
 class _Plant:
-    """The parts of one run: vehicle, rotors, controller, drag, true FM (N, n), wake coupling."""
+    """The parts of one run: vehicle, rotors, controller, drag, true FM (N, n), mismatch, contacts.
+
+    ``thrust_law`` is (inflow_thrust s, translational_lift k_h) or None (T = T_h);
+    ``contacts`` a :class:`~factorwind.sim.faults.ContactForces` or None.
+    """
 
     vehicle: Vehicle
     rotors: RotorSet
@@ -236,6 +289,9 @@ class _Plant:
     drag: BodyDrag
     figure_of_merit: np.ndarray
     coaxial_wake: float
+    rotor_drag: float = 0.0
+    thrust_law: tuple[float, float] | None = None
+    contacts: ContactForces | None = None
 
 
 def _trim(plant, ref, wind0):
@@ -250,7 +306,14 @@ def _trim(plant, ref, wind0):
     speed = ctrl.hover_speed
     a_ext = np.zeros(3)
     for _ in range(12):
-        a_ext = R @ plant.drag.force((v0 - wind0) @ R, speed.sum()) / veh.mass
+        f_ext = plant.drag.force((v0 - wind0) @ R, speed.sum())
+        if plant.rotor_drag:
+            f_ext = f_ext + plant.rotors.h_force(
+                ((v0 - wind0) @ R)[None], (rate0 * R[2])[None], speed[None], plant.rotor_drag
+            )[0][0]
+        if plant.contacts is not None:
+            f_ext = f_ext + plant.contacts.at(0, p0, R)
+        a_ext = R @ f_ext / veh.mass
         a = ctrl.desired_acceleration(p0, v0, p0, v0, ref.acceleration[0] - a_ext, integrate=False)
         R, F = ctrl.attitude_target(a, yaw0)
         speed = ctrl.rotor_speeds(ctrl.wrench(R, rate0 * R[2], R, F, rate0))
@@ -284,7 +347,12 @@ def _fly(plant, setup, t, progress):
     shapes |= dict.fromkeys(
         ("rotor_speed", "rotor_acceleration", "induced_velocity", "aero_power"), rotors.n
     )
+    law, k_d, contacts = plant.thrust_law, plant.rotor_drag, plant.contacts
+    if law is not None:
+        shapes["thrust_ratio"] = rotors.n
     out = {name: np.empty((n, width)) for name, width in shapes.items()}
+    out["contact_force"] = np.zeros((n, 3))
+    fcon, ratio = out["contact_force"], out.get("thrust_ratio")
     pos, vel, quat, omg = (out[k] for k in ("position", "velocity", "orientation", "omega"))
     sfo, wnd, fext = out["specific_force"], out["wind"], out["external_force"]
     spd, acc = out["rotor_speed"], out["rotor_acceleration"]
@@ -315,8 +383,15 @@ def _fly(plant, setup, t, progress):
             wind_ahead = wind_ahead + spatial.at(t[start : start + 1], body.position[None])
         held = (np.broadcast_to(x, (m, *x.shape)) for x in (body.R, body.velocity))
         rates, speeds = np.broadcast_to(body.omega, (m, 3)), np.broadcast_to(speed, (m, rotors.n))
+        held = tuple(held)
+        ratio_block = None
+        if law is not None:
+            ratio_block = rotors.thrust_ratio(
+                *held, wind_ahead, rates, speeds, inflow_thrust=law[0], translational_lift=law[1]
+            )
+            ratio[b] = ratio_block
         ahead = rotors.aerodynamics(
-            *held, wind_ahead, rates, speeds, coaxial_wake=wake, initial=v_i
+            *held, wind_ahead, rates, speeds, coaxial_wake=wake, initial=v_i, thrust_ratio=ratio_block
         )
         q_block = ahead.power / (fm[b] * speed**3)
         for j in range(start, stop):
@@ -328,17 +403,28 @@ def _fly(plant, setup, t, progress):
             speed_dot = (cmd - speed) * inv_tau
             speed_sq = speed * speed
             thrust = k_t * speed_sq
+            if ratio_block is not None:
+                thrust = thrust * ratio_block[j - start]
             f_e = drag.force((v - wind) @ R, speed.sum())
-            specific_force = (F_T @ thrust + f_e) * inv_mass
+            if k_d:
+                f_h, m_h = rotors.h_force(((v - wind) @ R)[None], w[None], speed[None], k_d)
+                f_e = f_e + f_h[0]
+            if contacts is None:
+                specific_force = (F_T @ thrust + f_e) * inv_mass
+            else:
+                fcon[j] = contacts.at(j, p, R)
+                specific_force = (F_T @ thrust + f_e + fcon[j]) * inv_mass
             reaction = inertia * speed_dot + q_block[j - start] * speed_sq
             torque = M_T @ thrust + M_Q @ reaction
+            if k_d:
+                torque = torque + m_h[0]
             pos[j], vel[j], quat[j], omg[j] = p, v, body.orientation, w
             R_block[j - start] = R
             wnd[j], sfo[j], fext[j], spd[j], acc[j] = wind, specific_force, f_e, speed, speed_dot
             body.step(specific_force, torque)
             speed = cmd + (speed - cmd) * alpha
         block = (R_block[:m], vel[b], wnd[b], omg[b], spd[b])
-        aero = rotors.aerodynamics(*block, coaxial_wake=wake, initial=v_i)
+        aero = rotors.aerodynamics(*block, coaxial_wake=wake, initial=v_i, thrust_ratio=ratio_block)
         out["induced_velocity"][b], out["aero_power"][b] = aero.induced_velocity, aero.power
         v_i = aero.induced_velocity[-1]
         if bar is not None:

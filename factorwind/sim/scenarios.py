@@ -15,6 +15,11 @@ state where momentum theory is invalid; they are therefore kept weak alone
 and limited, when combined with horizontal wind, to 80 % of the largest
 updraft outside the vortex-ring ellipse of ``physics.md`` at hover
 (``u ≤ 0.8 (v_h − sqrt(v_h² − V²))`` for horizontal speed V < v_h).
+
+``tunnel-sine`` swings the tunnel's wind along its axis while the vehicle
+flies a figure-8 across it; ``steps`` passes wind fronts that change speed
+and direction; ``contact`` adds a push, a tether, a collision and a stuck
+ESC current (:mod:`factorwind.sim.faults`) to the ``gusts`` winds.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import numpy as np
 from factorwind.errors import FactorwindError
 from factorwind.sim import trajectory
 from factorwind.sim.controller import Controller
+from factorwind.sim.faults import Collision, Push, StuckEsc, Tether
 from factorwind.sim.mismatch import Mismatch
 from factorwind.sim.sensors import SensorNoise
 from factorwind.sim.wind import (
@@ -38,6 +44,7 @@ from factorwind.sim.wind import (
     LambOseenVortex,
     ScheduledWind,
     ShearLayer,
+    SineWind,
     dryden_low_altitude,
 )
 
@@ -46,10 +53,14 @@ HOVER_POSITION = (0.0, 0.0, -1.5)  # m NED: 1.5 m above the tunnel floor
 
 @dataclass(frozen=True)
 class ScenarioSetup:
-    """What a scenario gives the simulator: ``wind`` (a wind field) and ``reference``."""
+    """What a scenario gives the simulator: ``wind`` (a wind field), ``reference`` and ``faults``.
+
+    ``faults``: :mod:`factorwind.sim.faults` objects (contacts, ESC faults).
+    """
 
     wind: object
     reference: trajectory.Reference
+    faults: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -159,6 +170,90 @@ def _gusts(t, rng, vehicle):
     wind = ScheduledWind(times, winds, 0.0)
     ref = trajectory.hover(t, HOVER_POSITION, rates=(0.4,))
     return ScenarioSetup(wind, ref)
+
+
+TUNNEL_MEAN = 8.0  # m/s towards north, along the tunnel axis
+TUNNEL_SWING = 2.4  # m/s, amplitude of the swing along the axis
+TUNNEL_SWING_FREQUENCY = 1.0  # rad/s
+TUNNEL_CENTRE = (0.0, 0.0, -2.0)  # m NED: centre of the figure-8
+FIGURE8_ACROSS = 1.5  # m, half-width of the figure-8 across the tunnel
+FIGURE8_VERTICAL = 0.75  # m, half-height
+FIGURE8_PERIOD = 8.0  # s
+
+
+def _tunnel_sine(t, rng, vehicle):
+    """8 m/s + 2.4 m/s sin(1 rad/s t + φ) along the tunnel (+N), φ ~ U(0, 2π), mild turbulence;
+    a figure-8 across the tunnel facing the fans (yaw π)."""
+    rng_phase, rng_turbulence = rng.spawn(2)
+    phase = rng_phase.uniform(0.0, 2.0 * math.pi)
+    swing = SineWind([TUNNEL_MEAN, 0, 0], [TUNNEL_SWING, 0, 0], TUNNEL_SWING_FREQUENCY, phase)
+    turbulence = DrydenTurbulence(
+        (0.15, 0.15, 0.1), (4.0, 4.0, 2.0), TUNNEL_MEAN, t[-1] + 1.0, seed=rng_turbulence
+    )
+    ref = trajectory.figure_eight(
+        t,
+        TUNNEL_CENTRE,
+        across=FIGURE8_ACROSS,
+        vertical=FIGURE8_VERTICAL,
+        period=FIGURE8_PERIOD,
+        yaw=math.pi,
+    )
+    return ScenarioSetup(CompositeWind(swing, turbulence), ref)
+
+
+STEPS_HOLD = (10.0, 15.0)  # s between wind fronts
+STEPS_RAMP = (0.3, 1.0)  # s, how long a front takes to pass
+STEPS_SPEED = (1.0, 8.0)  # m/s, horizontal speed behind a front
+STEPS_TURN = (30.0, 150.0)  # degrees, change of direction at a front (either way)
+STEPS_YAW_RATE = 0.3  # rad/s
+
+
+def steps_sequence(rng, duration, v_h):
+    """Wind fronts: (times, winds (K, 3) NED m/s, ramps (K,) s).
+
+    From t = 0 a horizontal wind of U(``STEPS_SPEED``) towards a uniform
+    direction; every U(``STEPS_HOLD``) s a front passes in U(``STEPS_RAMP``) s,
+    after which the speed is drawn anew and the direction has turned by
+    ±U(``STEPS_TURN``) degrees; the vertical wind behind each front is
+    U(−min(0.5, updraft limit), 1) m/s (down positive).
+    """
+    def vertical(h):
+        return rng.uniform(-min(0.5, updraft_limit(h, v_h)), 1.0)
+
+    heading = rng.uniform(0.0, 2.0 * math.pi)
+    h = rng.uniform(*STEPS_SPEED)
+    times, winds, ramps = [0.0], [[h * math.cos(heading), h * math.sin(heading), vertical(h)]], [0.0]
+    s = rng.uniform(*STEPS_HOLD)
+    while s < duration:
+        heading += rng.choice([-1, 1]) * math.radians(rng.uniform(*STEPS_TURN))
+        h = rng.uniform(*STEPS_SPEED)
+        times.append(s)
+        winds.append([h * math.cos(heading), h * math.sin(heading), vertical(h)])
+        ramps.append(rng.uniform(*STEPS_RAMP))
+        s += ramps[-1] + rng.uniform(*STEPS_HOLD)
+    return np.array(times), np.array(winds), np.array(ramps)
+
+
+def _steps(t, rng, vehicle):
+    """Yawing hover (0.3 rad/s) through wind fronts every 10–15 s, with mild turbulence."""
+    rng_schedule, rng_turbulence = rng.spawn(2)
+    times, winds, ramps = steps_sequence(rng_schedule, float(t[-1]), _hover_induced_velocity(vehicle))
+    wind = CompositeWind(ScheduledWind(times, winds, ramps), _tunnel_turbulence(t, rng_turbulence))
+    return ScenarioSetup(wind, trajectory.hover(t, HOVER_POSITION, rates=(STEPS_YAW_RATE,)))
+
+
+CONTACT_FAULTS = (
+    Push(start=20.0, duration=3.0, force=(15.0, 0.0, 0.0), frame="body"),
+    Tether(start=40.0, duration=20.0, anchor=(-10.0, 0.0, 0.0), tension=5.0),
+    Collision(start=75.0),  # 50 N along body x for 50 ms
+    StuckEsc(start=90.0, duration=20.0, rotor=2, reading="current"),
+)
+"""The ``contact`` scenario's faults: times in s; a ground anchor 10 m south of the hover point."""
+
+
+def _contact(t, rng, vehicle):
+    """The ``gusts`` flight with :data:`CONTACT_FAULTS`."""
+    return replace(_gusts(t, rng, vehicle), faults=CONTACT_FAULTS)
 
 
 CALIBRATION_CENTRE = (0.0, 0.0, -6.0)  # m NED: room to climb and descend
@@ -304,6 +399,27 @@ SCENARIOS: dict[str, Scenario] = {
             "generic-quad-x",
             600.0,
             _survey,
+        ),
+        Scenario(
+            "tunnel-sine",
+            "figure-8 across the tunnel in 8 m/s + 2.4 m/s at 1 rad/s along it",
+            "tomic2016-hexa",
+            120.0,
+            _tunnel_sine,
+        ),
+        Scenario(
+            "steps",
+            "yawing hover (0.3 rad/s) through wind fronts every 10-15 s (speed, direction)",
+            "tomic2016-hexa",
+            120.0,
+            _steps,
+        ),
+        Scenario(
+            "contact",
+            "gusts + push 15 N 3 s, tether 5 N 20 s, collision 50 N 50 ms, stuck current",
+            "tomic2016-hexa",
+            120.0,
+            _contact,
         ),
     )
 }

@@ -96,6 +96,30 @@ def waypoints(t, points, *, speed, accel, yaw=0.0):
     )
 
 
+def figure_eight(t, centre, *, across, vertical, period, yaw=0.0, heading=0.0):
+    """A figure-8 in the vertical plane across ``heading`` (rad, from north), at a fixed ``yaw``.
+
+    With Ω = 2π / ``period`` (s) and the horizontal unit e across the heading
+    (to its right), the position is
+
+        r(t) = centre + across sin(Ω t) e + vertical sin(2 Ω t) e3        (NED, m)
+
+    (``across``, ``vertical`` in m; e3 down), so the vehicle sweeps side to
+    side once a period and climbs and descends twice; velocity and
+    acceleration are the exact derivatives.
+    """
+    t = np.asarray(t, dtype=float)
+    w = 2.0 * np.pi / float(period)
+    e = np.array([-np.sin(heading), np.cos(heading), 0.0])
+    d = np.array([0.0, 0.0, 1.0])
+    s1, c1, s2, c2 = np.sin(w * t), np.cos(w * t), np.sin(2 * w * t), np.cos(2 * w * t)
+    pos = np.asarray(centre, dtype=float) + across * s1[:, None] * e + vertical * s2[:, None] * d
+    vel = across * w * c1[:, None] * e + 2 * vertical * w * c2[:, None] * d
+    acc = -across * w * w * s1[:, None] * e - 4 * vertical * w * w * s2[:, None] * d
+    n = len(t)
+    return Reference(t, pos, vel, acc, np.full(n, float(yaw)), np.zeros(n))
+
+
 def duration_of_waypoints(points, *, speed, accel):
     """Time (s) that :func:`waypoints` takes to fly through ``points`` (K, 3)."""
     length = np.linalg.norm(np.diff(np.asarray(points, dtype=float), axis=0), axis=1)

@@ -10,7 +10,8 @@ a pure function of it.
 Height is ``h = −z`` (NED down), with the NED origin on the ground.
 
 Fields here: :class:`ConstantWind`; :class:`ScheduledWind` (steps, ramps,
-held segments with smooth transitions); :class:`DrydenTurbulence`
+held segments with smooth transitions); :class:`SineWind` (a swinging wind,
+as a wind tunnel's modulated fans give); :class:`DrydenTurbulence`
 (MIL-F-8785C spectra, shaped noise); :class:`CompositeWind` (a sum); and the
 spatially varying :class:`ShearLayer`, :class:`Downburst` and
 :class:`LambOseenVortex`, smooth in space, for wind mapping.
@@ -78,6 +79,24 @@ class ScheduledWind:
     def at(self, t, position_ned=None):
         t = np.asarray(t, dtype=float).reshape(-1)
         return schedule.evaluate(t, self.times, self.winds, self.ramps, self.shape)
+
+
+class SineWind:
+    """A swinging uniform wind: ``mean + amplitude sin(frequency t + phase)``.
+
+    ``mean``, ``amplitude`` (3,) NED m/s; ``frequency`` rad/s; ``phase`` rad.
+    """
+
+    uniform = True
+
+    def __init__(self, mean, amplitude, frequency, phase=0.0):
+        self.mean = np.asarray(mean, dtype=float).reshape(3)
+        self.amplitude = np.asarray(amplitude, dtype=float).reshape(3)
+        self.frequency, self.phase = float(frequency), float(phase)
+
+    def at(self, t, position_ned=None):
+        t = np.asarray(t, dtype=float).reshape(-1)
+        return self.mean + np.sin(self.frequency * t + self.phase)[:, None] * self.amplitude
 
 
 class CompositeWind:
