@@ -191,11 +191,13 @@ class ContactForces:
 
     def __init__(self, contacts, t):
         n = len(t)
+        self.active = np.zeros(n, dtype=bool)  # steps on which some contact acts
         self.body = np.zeros((n, 3))  # N, body FRD: pushes given in the body frame
         self.world = np.zeros((n, 3))  # N, NED: pushes given in the world frame
         self.tethers = []
         for c in contacts:
             i0, i1 = _steps(t, c.start, c.end)
+            self.active[i0:i1] = True
             if isinstance(c, Tether):
                 self.tethers.append((i0, i1, np.array(c.anchor), c.tension))
             else:
@@ -207,7 +209,12 @@ class ContactForces:
         return cls(contacts, t) if contacts else None
 
     def at(self, j, position, R):
-        """The contact force (3,) body FRD N at step ``j``, vehicle at ``position`` (3,) NED with attitude R."""
+        """The contact force (3,) body FRD N at step ``j``, vehicle at ``position`` (3,) NED with attitude R.
+
+        None on a step where no contact acts.
+        """
+        if not self.active[j]:
+            return None
         f_world = self.world[j]
         for i0, i1, anchor, tension in self.tethers:
             if i0 <= j < i1:
@@ -260,12 +267,14 @@ def _round(values, digits=6):
     return [round(float(x), digits) for x in values]
 
 
-def episodes_json(faults, contact_force, t, rotor_names, esc_notes) -> list[dict]:
+def episodes_json(faults, contact_force, R_bn, t, rotor_names, esc_notes) -> list[dict]:
     """One record per fault for the metadata: kind, start, end (s), its parameters and its truth.
 
-    Contacts carry ``mean_force_body`` (3,) N, the mean of the true body-frame
-    force over the episode's steps (``contact_force`` (N, 3) on the grid
-    ``t``); ESC faults their rotor (index and name) and what they did.
+    Contacts carry ``mean_force_body`` and ``mean_force_world`` (3,) N, the
+    means of the true force over the episode's steps in body FRD and in NED
+    (``contact_force`` (N, 3) body on the grid ``t``, ``R_bn`` (N, 3, 3) body →
+    NED, only used when there are contacts); ESC faults their rotor (index and
+    name) and what they did (``esc_notes`` from :func:`apply_esc_faults`).
     """
     records = []
     notes = iter(esc_notes)
@@ -279,8 +288,10 @@ def episodes_json(faults, contact_force, t, rotor_names, esc_notes) -> list[dict
                 rec |= {"frame": f.frame, "force": list(f.force)}
                 if isinstance(f, Collision):
                     rec["impulse"] = _round(np.asarray(f.force) * f.duration)
-            mean = contact_force[i0:i1].mean(axis=0) if i1 > i0 else np.zeros(3)
-            rec["mean_force_body"] = _round(mean)
+            f = contact_force[i0:i1]
+            rec["mean_force_body"] = _round(f.mean(axis=0) if i1 > i0 else np.zeros(3))
+            world = np.einsum("nij,nj->ni", R_bn[i0:i1], f)
+            rec["mean_force_world"] = _round(world.mean(axis=0) if i1 > i0 else np.zeros(3))
         else:
             rec |= {"rotor": int(f.rotor), "rotor_name": rotor_names[f.rotor]}
             rec |= {"reading": f.reading} if isinstance(f, StuckEsc) else {"mode": f.mode}

@@ -136,6 +136,7 @@ class RotorSet:
             self.k_q1 > 0, self.k_q0**2 / (4.0 * np.maximum(self.k_q1, 1e-300)), np.inf
         )
         self.upper, self.lower, self.separation = _coaxial_pairs(v)
+        self._h_wrench = _h_wrench_matrices(self.positions, self.axes)
 
     def esc_alpha(self, dt):
         """Per-step decay e^{−dt/τ_esc} of the speed error: ϖ ← ϖ_cmd + (ϖ − ϖ_cmd) α."""
@@ -221,6 +222,14 @@ class RotorSet:
         f = (-rotor_drag * np.asarray(rotor_speed, dtype=float))[..., None] * inplane
         return f.sum(axis=1), np.cross(self.positions, f).sum(axis=1)
 
+    def h_wrench_step(self, state, rotor_speed, rotor_drag):
+        """H-force wrench (6,) [force N, torque N m] body of one step; ``state`` (6,) [v_r,B m/s, ω rad/s].
+
+        The same as :meth:`h_force` for one sample, as one product with
+        per-rotor matrices precomputed: it runs at every step.
+        """
+        return (-rotor_drag * (rotor_speed @ self._h_wrench)).reshape(6, 6) @ state
+
     def motor_torque(self, rotor_speed, rotor_acceleration, power, figure_of_merit):
         """τ_m = I_r ϖ̇ + P_a / (FM ϖ) (eqs. 11, 14), N m; arrays (N, n)."""
         return self.inertia * rotor_acceleration + power / (figure_of_merit * rotor_speed)
@@ -240,6 +249,21 @@ class RotorSet:
                 f"model's maximum {self.max_torque[k]:.3f} N m (K_q0^2 / 4 K_q1)"
             )
         return motor.current_for_torque(torque, self.k_q0, self.k_q1)
+
+
+def _h_wrench_matrices(positions, axes):
+    """K (n, 36): per rotor the 6 × 6 map of [v_r,B, ω] to the wrench [f, r × f] of f = P (v + ω × r).
+
+    P = I − a aᵀ keeps the in-plane part; ω × r = −[r]× ω.  So the H-force wrench
+    of a step is −k_d (ϖ @ K) [v; ω].
+    """
+    out = []
+    for r, a in zip(positions, axes, strict=True):
+        P = np.eye(3) - np.outer(a, a)
+        rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        K = np.block([[P, -P @ rx], [rx @ P, -rx @ P @ rx]])
+        out.append(K.reshape(36))
+    return np.array(out)
 
 
 def _coaxial_pairs(vehicle):

@@ -271,7 +271,8 @@ def simulate(
     if any(f.kind in ("stuck-esc", "dropped-esc") for f in flown):
         result.sensors["/esc"], notes = apply_esc_faults(result.sensors["/esc"], flown)
     names = [r.name for r in veh.rotors]
-    result.fault_episodes = episodes_json(flown, result.contact_force, t, names, notes)
+    R_bn = quat_to_matrix(result.orientation) if plant.contacts is not None else None
+    result.fault_episodes = episodes_json(flown, result.contact_force, R_bn, t, names, notes)
     return result
 
 
@@ -311,8 +312,9 @@ def _trim(plant, ref, wind0):
             f_ext = f_ext + plant.rotors.h_force(
                 ((v0 - wind0) @ R)[None], (rate0 * R[2])[None], speed[None], plant.rotor_drag
             )[0][0]
-        if plant.contacts is not None:
-            f_ext = f_ext + plant.contacts.at(0, p0, R)
+        contact = plant.contacts.at(0, p0, R) if plant.contacts is not None else None
+        if contact is not None:
+            f_ext = f_ext + contact
         a_ext = R @ f_ext / veh.mass
         a = ctrl.desired_acceleration(p0, v0, p0, v0, ref.acceleration[0] - a_ext, integrate=False)
         R, F = ctrl.attitude_target(a, yaw0)
@@ -407,17 +409,18 @@ def _fly(plant, setup, t, progress):
                 thrust = thrust * ratio_block[j - start]
             f_e = drag.force((v - wind) @ R, speed.sum())
             if k_d:
-                f_h, m_h = rotors.h_force(((v - wind) @ R)[None], w[None], speed[None], k_d)
-                f_e = f_e + f_h[0]
-            if contacts is None:
+                wrench_h = rotors.h_wrench_step(np.concatenate(((v - wind) @ R, w)), speed, k_d)
+                f_e = f_e + wrench_h[:3]
+            contact = contacts.at(j, p, R) if contacts is not None else None
+            if contact is None:
                 specific_force = (F_T @ thrust + f_e) * inv_mass
             else:
-                fcon[j] = contacts.at(j, p, R)
-                specific_force = (F_T @ thrust + f_e + fcon[j]) * inv_mass
+                fcon[j] = contact
+                specific_force = (F_T @ thrust + f_e + contact) * inv_mass
             reaction = inertia * speed_dot + q_block[j - start] * speed_sq
             torque = M_T @ thrust + M_Q @ reaction
             if k_d:
-                torque = torque + m_h[0]
+                torque = torque + wrench_h[3:]
             pos[j], vel[j], quat[j], omg[j] = p, v, body.orientation, w
             R_block[j - start] = R
             wnd[j], sfo[j], fext[j], spd[j], acc[j] = wind, specific_force, f_e, speed, speed_dot

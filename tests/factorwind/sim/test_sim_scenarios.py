@@ -24,6 +24,9 @@ def test_registry_names_default_vehicles_and_durations():
         "hover-no-yaw",
         "calibration-legs",
         "survey",
+        "tunnel-sine",
+        "steps",
+        "contact",
     ]
     assert SCENARIOS["paper-training"].duration == 1080.0
     assert SCENARIOS["paper-validation"].duration == 160.0
@@ -87,3 +90,55 @@ def test_calibration_legs_fly_both_speeds_and_climb():
     assert np.abs(r.velocity[:, 2]).max() > 0.8 * CALIBRATION_CLIMB_SPEED
     assert np.hypot(r.velocity[:, 0], r.velocity[:, 1]).max() > 0.8 * CALIBRATION_SPEED
     assert np.linalg.norm(r.position - r.reference_position, axis=1).max() < 0.5
+
+
+def test_tunnel_sine_swings_the_wind_along_the_tunnel_while_flying_a_figure_8():
+    from factorwind.sim.scenarios import FIGURE8_ACROSS, FIGURE8_PERIOD, FIGURE8_VERTICAL, TUNNEL_CENTRE
+
+    r = simulate("tunnel-sine", seed=2, duration=20.0)
+    t, north = r.time, r.wind[:, 0]
+    # least squares of mean + a sin t + b cos t: the swing at 1 rad/s on the mean, under the turbulence
+    basis = np.column_stack([np.ones_like(t), np.sin(t), np.cos(t)])
+    (mean, a, b), *_ = np.linalg.lstsq(basis, north, rcond=None)
+    assert mean == pytest.approx(8.0, abs=0.15) and np.hypot(a, b) == pytest.approx(2.4, abs=0.15)
+    assert np.abs(north - basis @ [mean, a, b]).std() < 0.3  # the rest is the mild turbulence
+    assert np.abs(r.wind[:, 1:]).max() < 1.0
+    ref = r.reference_position - TUNNEL_CENTRE
+    assert np.abs(ref[:, 0]).max() == 0.0  # across the tunnel only
+    assert np.abs(ref[:, 1]).max() == pytest.approx(FIGURE8_ACROSS, rel=1e-3)
+    assert np.abs(ref[:, 2]).max() == pytest.approx(FIGURE8_VERTICAL, rel=1e-3)
+    crossings = np.flatnonzero(np.diff(np.sign(ref[1:, 1])) != 0)  # twice a period through the centre
+    assert len(crossings) in (2 * int(20 / FIGURE8_PERIOD), 2 * int(20 / FIGURE8_PERIOD) + 1)
+    assert np.linalg.norm(r.position - r.reference_position, axis=1).max() < 0.3
+    other = simulate("tunnel-sine", seed=3, duration=2.0)
+    assert not np.allclose(other.wind[:, 0], r.wind[: len(other.time), 0])  # another phase
+
+
+def test_steps_fronts_change_speed_and_direction():
+    from factorwind.sim.scenarios import steps_sequence
+
+    times, winds, ramps = steps_sequence(np.random.default_rng(5), 600.0, 5.7)
+    holds = np.diff(times) - ramps[:-1]  # held time after each front has passed
+    assert holds.min() >= 10.0 and holds.max() <= 15.0 + 1e-9
+    assert ramps[1:].min() >= 0.3 and ramps[1:].max() <= 1.0
+    speed = np.hypot(winds[:, 0], winds[:, 1])
+    assert speed.min() >= 1.0 and speed.max() <= 8.0
+    heading = np.arctan2(winds[:, 1], winds[:, 0])
+    turn = np.degrees(np.abs(np.angle(np.exp(1j * np.diff(heading)))))
+    assert turn.min() >= 30.0 - 1e-9 and turn.max() <= 150.0 + 1e-9
+    assert winds[:, 2].min() >= -0.5 and winds[:, 2].max() <= 1.0
+    r = simulate("steps", seed=1, duration=30.0)
+    assert np.linalg.norm(r.position - r.reference_position, axis=1).max() < 0.3
+
+
+def test_contact_scenario_flies_its_faults_on_the_gusts():
+    from factorwind.sim.scenarios import CONTACT_FAULTS
+
+    assert [f.kind for f in CONTACT_FAULTS] == ["push", "tether", "collision", "stuck-esc"]
+    r = simulate("contact", seed=0, duration=24.0)  # up to the end of the push
+    assert [e["kind"] for e in r.fault_episodes] == ["push", "tether", "collision", "stuck-esc"]
+    push = r.fault_episodes[0]
+    assert push["mean_force_body"] == [15.0, 0.0, 0.0] and (push["start"], push["end"]) == (20.0, 23.0)
+    free = simulate("contact", seed=0, duration=24.0, faults=())
+    assert np.array_equal(free.wind, r.wind) and not free.contact_force.any()
+    assert np.linalg.norm(r.position - r.reference_position, axis=1).max() < 1.0  # pushed, and back

@@ -33,3 +33,18 @@ def test_waypoints_fly_through_every_point_within_the_limits():
         np.gradient(ref.position, t, axis=0)[1:-1], ref.velocity[1:-1], atol=4e-3
     )
     assert not ref.velocity[t > total + 0.01].any()
+
+
+def test_figure_eight_derivatives_are_exact():
+    import numpy as np
+
+    from factorwind.sim import trajectory
+
+    t = np.arange(0, 16, 0.001)
+    ref = trajectory.figure_eight(t, (1.0, 2.0, -2.0), across=1.5, vertical=0.75, period=8.0, heading=0.5, yaw=3.0)
+    np.testing.assert_allclose(np.gradient(ref.position, t, axis=0)[1:-1], ref.velocity[1:-1], atol=1e-5)
+    np.testing.assert_allclose(np.gradient(ref.velocity, t, axis=0)[1:-1], ref.acceleration[1:-1], atol=1e-5)
+    across = np.array([-np.sin(0.5), np.cos(0.5), 0.0])
+    side = (ref.position - (1.0, 2.0, -2.0))[:, :2] @ across[:2] / 1.5
+    np.testing.assert_allclose(side, np.sin(np.pi / 4 * t), atol=1e-12)
+    assert np.all(ref.yaw == 3.0) and np.all(ref.yaw_rate == 0.0)

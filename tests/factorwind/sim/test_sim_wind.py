@@ -142,3 +142,13 @@ def test_composite_sums_and_splits():
     assert not comp.uniform and CompositeWind(a, c).uniform
     uniform, spatial = split_uniform(comp)
     assert uniform == [a, c] and spatial == [b]
+
+
+def test_sine_wind_is_its_formula():
+    from factorwind.sim.wind import SineWind
+
+    w = SineWind([8.0, 0.0, 0.5], [2.4, 0.0, 0.0], 1.0, phase=0.3)
+    t = np.linspace(0, 20, 101)
+    expected = np.column_stack([8.0 + 2.4 * np.sin(t + 0.3), np.zeros_like(t), np.full_like(t, 0.5)])
+    np.testing.assert_allclose(w.at(t, None), expected, rtol=1e-14)
+    assert w.uniform
