@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import sys
 from pathlib import Path
 
@@ -29,6 +31,17 @@ def add_arguments(p):
     p.add_argument(
         "--duration", type=float, metavar="S", help="flight length in s (default: the scenario's)"
     )
+    p.add_argument(
+        "--mismatch",
+        action="append",
+        default=[],
+        metavar="KNOB=VALUE",
+        help="set one model-mismatch knob of the scenario (repeatable), e.g. rotor_drag=1.5e-4, "
+        "translational_lift=0.01, inflow_thrust=1, linear_drag_scale=0 (docs/simulator.md)",
+    )
+    p.add_argument(
+        "--no-faults", action="store_true", help="fly the scenario without its faults (contacts, ESC faults)"
+    )
     p.add_argument("-o", "--output", metavar="FLIGHT.mcap", help="output flight log")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
 
@@ -43,6 +56,30 @@ def _listing() -> str:
         "  ".join(cell.ljust(w) for cell, w in zip(row[:3], widths, strict=True)) + "  " + row[3]
         for row in [head, *rows]
     )
+
+
+def _mismatch(base, settings):
+    """``base`` (a Mismatch) with the ``KNOB=VALUE`` settings applied; one clear error per bad one."""
+    scalars = {f.name for f in dataclasses.fields(base) if isinstance(getattr(base, f.name), float)}
+    changes = {}
+    for item in settings:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or name not in scalars:
+            raise FactorwindError(
+                f"--mismatch {item!r}: expected KNOB=VALUE with KNOB one of {', '.join(sorted(scalars))}"
+            )
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise FactorwindError(f"--mismatch {item!r}: the value must be a finite number")
+        changes[name] = value
+    try:
+        return dataclasses.replace(base, **changes)
+    except ValueError as exc:
+        raise FactorwindError(f"--mismatch: {exc}") from None
 
 
 def run(args) -> int:
@@ -61,12 +98,15 @@ def run(args) -> int:
     out = Path(args.output)
     if not out.parent.is_dir():
         raise FactorwindError(f"{out}: cannot write: folder {out.parent} does not exist")
+    mismatch = _mismatch(scenario.mismatch, args.mismatch) if args.mismatch else None
     result = simulate(
         scenario,
         vehicle=vehicle,
         seed=args.seed,
         duration=args.duration,
         progress=not args.quiet and sys.stderr.isatty(),
+        mismatch=mismatch,
+        faults=() if args.no_faults else None,
     )
     result.write(out)
     if not args.quiet:
