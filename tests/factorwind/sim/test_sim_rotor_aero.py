@@ -176,3 +176,17 @@ def test_knobs_are_off_by_default_and_in_the_metadata():
         Mismatch(inflow_thrust=-1.0)
     with pytest.raises(ValueError, match="rotor_drag"):
         Mismatch(rotor_drag=float("nan"))
+
+
+def test_thrust_ratio_predicted_per_block_follows_the_exact_law():
+    # the ratio is predicted once per 50 ms block from the held state; rebuild it at every step
+    r = simulate("gusts", seed=0, duration=20.0, mismatch=Mismatch(inflow_thrust=1.0, translational_lift=0.005))
+    rotors = RotorSet(r.vehicle)
+    applied = r.thrust / (rotors.thrust_coeff * r.rotor_speed**2)
+    exact = rotors.thrust_ratio(
+        quat_to_matrix(r.orientation), r.velocity, r.wind, r.omega, r.rotor_speed,
+        inflow_thrust=1.0, translational_lift=0.005,
+    )
+    rel = applied / exact - 1
+    assert np.abs(rel).max() < 0.05 and np.sqrt(np.mean(rel**2)) < 0.005
+    assert applied.max() - applied.min() > 0.1  # the gusts do move it
