@@ -15,6 +15,7 @@ model, formula and noise figure.
     result.write("flight.mcap")
 """
 
+from factorwind.sim.faults import Collision, DroppedEsc, Push, RotorEfficiencyLoss, StuckEsc, Tether
 from factorwind.sim.mismatch import Mismatch
 from factorwind.sim.run import SimResult, simulate
 from factorwind.sim.scenarios import SCENARIOS, Scenario, ScenarioSetup, get_scenario
@@ -22,11 +23,17 @@ from factorwind.sim.sensors import SensorNoise
 
 __all__ = [
     "SCENARIOS",
+    "Collision",
+    "DroppedEsc",
     "Mismatch",
+    "Push",
+    "RotorEfficiencyLoss",
     "Scenario",
     "ScenarioSetup",
     "SensorNoise",
     "SimResult",
+    "StuckEsc",
+    "Tether",
     "get_scenario",
     "simulate",
 ]

@@ -14,6 +14,11 @@ the flight, which is also the flight log's t = 0):
     A constant pull of ``tension`` N from the vehicle towards ``anchor``
     (NED m), its direction following the vehicle.
 
+:class:`RotorEfficiencyLoss` makes one rotor depart from the motor model
+the estimators use: its true figure of merit is multiplied by ``factor`` < 1
+during the fault (a chipped or bent blade, a failing bearing), so it needs
+more shaft torque and draws more current for the same thrust.
+
 ESC faults change only what the flight log records (the rotor keeps
 turning and drawing current as before); ``rotor`` is the 0-based index in
 the vehicle file's ``[[rotor]]`` order:
@@ -158,19 +163,48 @@ class DroppedEsc:
         return self.start + self.duration
 
 
+@dataclass(frozen=True)
+class RotorEfficiencyLoss:
+    """Rotor ``rotor``'s true figure of merit times ``factor`` (0 < factor ≤ 1) from ``start`` for ``duration`` s."""
+
+    start: float
+    duration: float
+    rotor: int
+    factor: float = 0.8
+    kind: str = field(default="rotor-efficiency", init=False)
+
+    def __post_init__(self):
+        _interval(self.kind, self.start, self.duration)
+        if not (math.isfinite(self.factor) and 0 < self.factor <= 1):
+            raise FactorwindError(f"fault rotor-efficiency: factor must be in (0, 1], got {self.factor!r}")
+
+    @property
+    def end(self) -> float:
+        return self.start + self.duration
+
+    def apply(self, figure_of_merit, t):
+        """The true figure of merit (N, n) on the grid ``t`` with this loss applied (a copy)."""
+        out = np.array(figure_of_merit, dtype=float, copy=True)
+        i0, i1 = _steps(t, self.start, self.end)
+        out[i0:i1, self.rotor] *= self.factor
+        return out
+
+
 CONTACTS = (Push, Tether)  # Collision is a Push
 ESC_FAULTS = (StuckEsc, DroppedEsc)
+ROTOR_FAULTS = (StuckEsc, DroppedEsc, RotorEfficiencyLoss)
 
 
 def check_faults(faults, n_rotors: int) -> tuple:
     """The faults as a tuple, each a known kind with its rotor in range; raises FactorwindError."""
     faults = tuple(faults)
     for f in faults:
-        if not isinstance(f, CONTACTS + ESC_FAULTS):
+        if not isinstance(f, CONTACTS + ROTOR_FAULTS):
             raise FactorwindError(
-                f"unknown fault {f!r}: expected Push, Collision, Tether, StuckEsc or DroppedEsc"
+                f"unknown fault {f!r}: expected Push, Collision, Tether, StuckEsc, DroppedEsc "
+                "or RotorEfficiencyLoss"
             )
-        if isinstance(f, ESC_FAULTS):
+        if isinstance(f, ROTOR_FAULTS):
             if isinstance(f.rotor, bool) or not isinstance(f.rotor, int | np.integer) or not 0 <= f.rotor < n_rotors:
                 raise FactorwindError(
                     f"fault {f.kind}: rotor must be an index 0..{n_rotors - 1} of the vehicle's rotors, got {f.rotor!r}"
@@ -292,6 +326,8 @@ def episodes_json(faults, contact_force, R_bn, t, rotor_names, esc_notes) -> lis
             rec["mean_force_body"] = _round(f.mean(axis=0) if i1 > i0 else np.zeros(3))
             world = np.einsum("nij,nj->ni", R_bn[i0:i1], f)
             rec["mean_force_world"] = _round(world.mean(axis=0) if i1 > i0 else np.zeros(3))
+        elif isinstance(f, RotorEfficiencyLoss):
+            rec |= {"rotor": int(f.rotor), "rotor_name": rotor_names[f.rotor], "factor": float(f.factor)}
         else:
             rec |= {"rotor": int(f.rotor), "rotor_name": rotor_names[f.rotor]}
             rec |= {"reading": f.reading} if isinstance(f, StuckEsc) else {"mode": f.mode}

@@ -39,6 +39,7 @@ from factorwind.sim.controller import Controller
 from factorwind.sim.drag import BodyDrag
 from factorwind.sim.faults import (
     ContactForces,
+    RotorEfficiencyLoss,
     apply_esc_faults,
     check_faults,
     contact_series_json,
@@ -232,12 +233,16 @@ def simulate(
     flown = check_faults(setup.faults if faults is None else faults, veh.n_rotors)
     rotors = RotorSet(veh)
     mm = scenario.mismatch
+    fm = mm.figure_of_merit(veh.figure_of_merit, t, _rng(seed, "mismatch/fm"))
+    for f in flown:
+        if isinstance(f, RotorEfficiencyLoss):
+            fm = f.apply(fm, t)
     plant = _Plant(
         vehicle=veh,
         rotors=rotors,
         controller=controller,
         drag=BodyDrag(veh, mm.drag_area, mm.linear_drag_scale),
-        figure_of_merit=mm.figure_of_merit(veh.figure_of_merit, t, _rng(seed, "mismatch/fm")),
+        figure_of_merit=fm,
         coaxial_wake=mm.coaxial_wake,
         rotor_drag=mm.rotor_drag,
         thrust_law=(mm.inflow_thrust, mm.translational_lift) if mm.thrust_law else None,

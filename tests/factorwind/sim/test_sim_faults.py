@@ -171,3 +171,31 @@ def test_bad_faults_raise_one_clear_error():
         DroppedEsc(0.0, 1.0, rotor=0, mode="nan")
     with pytest.raises(FactorwindError, match="unknown fault"):
         simulate(_hover(()), faults=["push"], duration=1.0)
+
+
+def test_rotor_efficiency_loss_draws_more_current_for_the_same_power():
+    from factors import motor
+    from factorwind.sim import Mismatch, RotorEfficiencyLoss
+
+    loss = RotorEfficiencyLoss(start=1.0, duration=1.5, rotor=2, factor=0.8)
+    r = simulate(_hover((loss,)), mismatch=Mismatch.none())
+    free = simulate(_hover(()), mismatch=Mismatch.none())
+    on = _window(r, 1.0, 2.5)
+    nominal = r.vehicle.figure_of_merit[2]
+    np.testing.assert_array_equal(r.figure_of_merit[on, 2], nominal * 0.8)
+    np.testing.assert_array_equal(r.figure_of_merit[~on], free.figure_of_merit[~on])
+    late = on & (r.time > 1.5)
+    assert np.all(r.rotor_current[late, 2] > 1.15 * free.rotor_current[late, 2])
+    # eq. (14) with the true FM gives the power back; with the vehicle file's FM it is 25 % high
+    v = r.vehicle
+    p = motor.aero_power_from_esc(r.rotor_current, r.rotor_speed, r.rotor_acceleration,
+                                  v.k_q0, v.k_q1, v.rotor_inertia, r.figure_of_merit)
+    np.testing.assert_allclose(p, r.aero_power, rtol=1e-9)
+    p_file = motor.aero_power_from_esc(r.rotor_current, r.rotor_speed, r.rotor_acceleration,
+                                       v.k_q0, v.k_q1, v.rotor_inertia, v.figure_of_merit)
+    np.testing.assert_allclose(p_file[late, 2] / r.aero_power[late, 2], 1.25, rtol=1e-9)
+    np.testing.assert_allclose(p_file[~on], r.aero_power[~on], rtol=1e-9)
+    assert r.fault_episodes == [{"kind": "rotor-efficiency", "start": 1.0, "end": 2.5, "rotor": 2,
+                                 "rotor_name": v.rotors[2].name, "factor": 0.8}]
+    with pytest.raises(FactorwindError, match=r"factor must be in \(0, 1\]"):
+        RotorEfficiencyLoss(0.0, 1.0, rotor=0, factor=1.5)
