@@ -55,14 +55,24 @@ DROP_MODES = ("gap", "zero")
 
 
 def _interval(name, start, duration):
-    if not (math.isfinite(start) and start >= 0 and math.isfinite(duration) and duration > 0):
+    if not (_finite(start) and start >= 0 and _finite(duration) and duration > 0):
         raise FactorwindError(
             f"fault {name}: needs start >= 0 s and duration > 0 s, got start={start!r}, duration={duration!r}"
         )
 
 
+def _finite(value) -> bool:
+    try:
+        return math.isfinite(value)
+    except TypeError:
+        return False
+
+
 def _vector(name, what, value):
-    v = np.asarray(value, dtype=float)
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        v = np.full(1, np.nan)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise FactorwindError(f"fault {name}: {what} must be 3 finite numbers, got {value!r}")
     return tuple(float(x) for x in v)
@@ -90,7 +100,7 @@ class Push:
 
 
 @dataclass(frozen=True)
-class Collision(Push):
+class Collision:
     """A short impulse: ``force`` (3,) N in ``frame`` for ``duration`` s (default 50 N along body x for 50 ms)."""
 
     start: float
@@ -98,6 +108,9 @@ class Collision(Push):
     duration: float = COLLISION_DURATION
     frame: str = "body"
     kind: str = field(default="collision", init=False)
+
+    __post_init__ = Push.__post_init__
+    end = Push.end
 
 
 @dataclass(frozen=True)
@@ -113,7 +126,7 @@ class Tether:
     def __post_init__(self):
         _interval(self.kind, self.start, self.duration)
         object.__setattr__(self, "anchor", _vector(self.kind, "anchor", self.anchor))
-        if not (math.isfinite(self.tension) and self.tension >= 0):
+        if not (_finite(self.tension) and self.tension >= 0):
             raise FactorwindError(f"fault tether: tension must be a finite number >= 0 N, got {self.tension!r}")
 
     @property
@@ -175,7 +188,7 @@ class RotorEfficiencyLoss:
 
     def __post_init__(self):
         _interval(self.kind, self.start, self.duration)
-        if not (math.isfinite(self.factor) and 0 < self.factor <= 1):
+        if not (_finite(self.factor) and 0 < self.factor <= 1):
             raise FactorwindError(f"fault rotor-efficiency: factor must be in (0, 1], got {self.factor!r}")
 
     @property
@@ -190,7 +203,7 @@ class RotorEfficiencyLoss:
         return out
 
 
-CONTACTS = (Push, Tether)  # Collision is a Push
+CONTACTS = (Push, Collision, Tether)
 ESC_FAULTS = (StuckEsc, DroppedEsc)
 ROTOR_FAULTS = (StuckEsc, DroppedEsc, RotorEfficiencyLoss)
 

@@ -199,3 +199,18 @@ def test_rotor_efficiency_loss_draws_more_current_for_the_same_power():
                                  "rotor_name": v.rotors[2].name, "factor": 0.8}]
     with pytest.raises(FactorwindError, match=r"factor must be in \(0, 1\]"):
         RotorEfficiencyLoss(0.0, 1.0, rotor=0, factor=1.5)
+
+
+def test_wrongly_typed_fault_parameters_are_one_clear_error_too():
+    from factorwind.sim import RotorEfficiencyLoss
+
+    for make in (
+        lambda: Push(start="1", duration=1.0, force=(1, 0, 0)),
+        lambda: Push(start=1.0, duration=1.0, force="north"),
+        lambda: Collision(1.0, duration=(1, 2)),
+        lambda: Tether(0.0, 1.0, (0, 0, 0), "5"),
+        lambda: RotorEfficiencyLoss(0.0, 1.0, rotor=0, factor=None),
+    ):
+        with pytest.raises(FactorwindError, match="fault "):
+            make()
+    assert Collision(75.0, (0, 50, 0)).force == (0.0, 50.0, 0.0)  # positional: start, force
