@@ -5,8 +5,9 @@ rotors, an ESC speed loop and the BLDC motor model
 (:mod:`~factorwind.sim.rotors`), airframe drag (:mod:`~factorwind.sim.drag`),
 a cascaded position/yaw controller (:mod:`~factorwind.sim.controller`),
 seeded wind fields (:mod:`~factorwind.sim.wind`), noisy sensors
-(:mod:`~factorwind.sim.sensors`) and deliberate model mismatch
-(:mod:`~factorwind.sim.mismatch`), flown through named scenarios
+(:mod:`~factorwind.sim.sensors`), deliberate model mismatch
+(:mod:`~factorwind.sim.mismatch`) and faults — contacts, ESC and rotor
+faults (:mod:`~factorwind.sim.faults`) — flown through named scenarios
 (:mod:`~factorwind.sim.scenarios`).  ``docs/simulator.md`` documents every
 model, formula and noise figure.
 
