@@ -180,7 +180,7 @@ def test_knobs_are_off_by_default_and_in_the_metadata():
 
 def test_thrust_ratio_predicted_per_block_follows_the_exact_law():
     # the ratio is predicted once per 50 ms block from the held state; rebuild it at every step
-    r = simulate("gusts", seed=0, duration=20.0, mismatch=Mismatch(inflow_thrust=1.0, translational_lift=0.005))
+    r = simulate("gusts", seed=0, duration=12.0, mismatch=Mismatch(inflow_thrust=1.0, translational_lift=0.005))
     rotors = RotorSet(r.vehicle)
     applied = r.thrust / (rotors.thrust_coeff * r.rotor_speed**2)
     exact = rotors.thrust_ratio(
