@@ -140,18 +140,20 @@ def _load_raw(path: Path) -> fr.RotorPyFlight:
 def fly_all(names, workdir: Path, args, vehicle_text: str) -> dict[str, fr.RotorPyFlight]:
     """Fly (or, with --reuse, load) every named flight; write its flight log; returns the flights."""
     specs, out = _flights(), {}
-    for i, name in enumerate(names):
+    for name in names:
         role, make_traj, make_wind, text = specs[name]
         raw, log = _raw_path(workdir, name), workdir / f"{name}.mcap"
         duration = args.train_duration if role == "train" else args.duration
+        seed = args.seed * 100 + list(specs).index(name)  # a flight's draws do not depend on which others run
         if args.reuse and raw.exists() and log.exists():
             flight = _load_raw(raw)
-            if abs(flight.t[-1] + 1 / flight.rate - duration) < 1.5 / flight.rate and flight.rate == args.rate:
+            same = flight.rate == args.rate and flight.seed == seed
+            if same and abs(flight.t[-1] + 1 / flight.rate - duration) < 1.5 / flight.rate:
                 out[name] = flight
                 continue
         tic = time.perf_counter()
-        flight = fr.fly(name, role, make_traj, make_wind, duration=duration, rate=args.rate,
-                        seed=args.seed * 100 + i, description=text)
+        flight = fr.fly(name, role, make_traj, make_wind, duration=duration, rate=args.rate, seed=seed,
+                        description=text)
         fr.write_log(flight, log, vehicle_text)
         _save_raw(flight, raw)
         print(f"flew {name}: {duration:g} s in {time.perf_counter() - tic:.0f} s", file=sys.stderr)
@@ -289,13 +291,17 @@ def _cli(*argv) -> str:
     return run.stdout
 
 
-def estimate_and_score(log: Path, calibration: Path, workdir: Path, extra=()) -> dict:
-    """factorwind estimate (online and smoothed, drag only) and evaluate --json; {label: metrics}."""
-    est = workdir / f"{log.stem}.estimate.mcap"
-    _cli("estimate", log, "-o", est, "--method", "online,smooth", "--sources", "drag", "--calibration",
-         calibration, "--quiet", *extra)
+def estimate_and_score(log: Path, calibration: Path | None, workdir: Path, suffix: str = "") -> dict:
+    """factorwind estimate (online and smoothed, drag only) and evaluate --json; {label: metrics}.
+
+    ``calibration`` None: the vehicle file alone (its nominal drag: RotorPy's own coefficients).
+    """
+    est = workdir / f"{log.stem}.estimate{'-file' if calibration is None else ''}.mcap"
+    cal = () if calibration is None else ("--calibration", calibration)
+    _cli("estimate", log, "-o", est, "--method", "online,smooth", "--sources", "drag", *cal, "--quiet")
     scores = json.loads(_cli("evaluate", est, "--truth", log, "--json", "--skip", SKIP))
-    return {"factorwind online": scores["/wind/estimate"], "factorwind smoothed": scores["/wind/smoothed"]}
+    return {f"factorwind online{suffix}": scores["/wind/estimate"],
+            f"factorwind smoothed{suffix}": scores["/wind/smoothed"]}
 
 
 # -------------------------------------------------------------------------------------------- table
@@ -320,6 +326,9 @@ def main(argv=None) -> int:
     p.add_argument("--workdir", help="folder for flights, calibration and estimates (default: a temporary one)")
     p.add_argument("--reuse", action="store_true", help="reuse flights already in --workdir with the same settings")
     p.add_argument("--no-ukf", action="store_true", help="leave RotorPy's WindUKF out")
+    p.add_argument("--file-only", action="store_true",
+                   help="also estimate without the calibration: the vehicle file's nominal drag (RotorPy's own "
+                        "coefficients, no translational lift)")
     args = p.parse_args(argv)
     try:
         import rotorpy  # noqa: F401
@@ -365,6 +374,8 @@ def main(argv=None) -> int:
         for name in tests:
             f = flights[name]
             scores = estimate_and_score(workdir / f"{name}.mcap", cal_path, workdir)
+            if args.file_only:
+                scores |= estimate_and_score(workdir / f"{name}.mcap", None, workdir, " (file only)")
             if not args.no_ukf:
                 truth = f.wind_ned()
                 for label, cd in (("WindUKF as shipped", None), ("WindUKF, drag refit", c_d)):
@@ -372,7 +383,8 @@ def main(argv=None) -> int:
                     scores[label] = metrics(t, wind, cov, f.t, truth, skip=SKIP)
             for label, m in scores.items():
                 print(_row(name, label, m), flush=True)
-        print(f"\n(seed {args.seed}, {args.rate:g} Hz, test flights {args.duration:g} s; first {SKIP:g} s of each "
+        print("\ncommand: python scripts/bench_foreign.py " + " ".join(sys.argv[1:] if argv is None else argv))
+        print(f"(seed {args.seed}, {args.rate:g} Hz, test flights {args.duration:g} s; first {SKIP:g} s of each "
               "left out; flights described in scripts/bench_foreign.py)")
         for name in tests:
             print(f"  {name}: {specs[name][3]}")
