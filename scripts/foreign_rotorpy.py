@@ -205,16 +205,6 @@ class SteadyYawRate:
         return {"yaw": self.start + self.rate * t, "yaw_dot": self.rate, "yaw_ddot": 0.0}
 
 
-class ShiftedTime:
-    """A RotorPy trajectory started ``shift`` seconds late (the vehicle hovers at its start until then)."""
-
-    def __init__(self, trajectory, shift: float):
-        self.trajectory, self.shift = trajectory, float(shift)
-
-    def update(self, t):
-        return self.trajectory.update(max(t - self.shift, 0.0))
-
-
 # -------------------------------------------------------------------------------------------- sensors
 
 
