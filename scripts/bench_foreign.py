@@ -316,7 +316,8 @@ def _row(flight: str, label: str, m: dict) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], epilog="examples:\n" + __doc__.split("\n\n")[1],
+                                formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--duration", type=float, default=60.0, help="seconds of each test flight (default 60)")
     p.add_argument("--train-duration", type=float, default=60.0, help="seconds of each training flight (default 60)")
     p.add_argument("--rate", type=float, default=100.0,
