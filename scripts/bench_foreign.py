@@ -148,7 +148,8 @@ def fly_all(names, workdir: Path, args, vehicle_text: str) -> dict[str, fr.Rotor
         if args.reuse and raw.exists() and log.exists():
             flight = _load_raw(raw)
             same = flight.rate == args.rate and flight.seed == seed
-            if same and abs(flight.t[-1] + 1 / flight.rate - duration) < 1.5 / flight.rate:
+            # RotorPy's clock adds up float steps, so a flight may end one step late
+            if same and abs(flight.t[-1] - duration) <= 2.0 / flight.rate:
                 out[name] = flight
                 continue
         tic = time.perf_counter()
