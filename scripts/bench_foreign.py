@@ -19,7 +19,8 @@ quadratic drag model at the true airspeed, on 0.1 s interval means: the same mod
 as ``factorwind calibrate``, which cannot run here because it also fits the power model from the
 motor current RotorPy does not have.  The fit is written as a calibration file; a constant force
 bias is per flight (the accelerometer's), so the file carries none and the estimator's own
-force-bias state takes each test flight's.  Each test flight is then estimated through the CLI
+force-bias state takes each test flight's (or, on a flight that does not turn, its prior σ is
+considered).  Each test flight is then estimated through the CLI
 (``factorwind estimate FLIGHT --method online,smooth --sources drag --calibration CAL``) and
 scored by ``factorwind evaluate --json`` (first 2 s left out), beside RotorPy's ``WindUKF`` as
 shipped (its default noise, initial state and RotorPy's parasitic-drag coefficients) and with its
