@@ -24,7 +24,7 @@ from factorwind.flightlog.flight import (
     WindEstimate,
     Wrench,
 )
-from factorwind.flightlog.reader import read_flight, topic_summary
+from factorwind.flightlog.reader import iter_chunks, read_flight, topic_summary
 from factorwind.flightlog.schema import FORMAT, TOPICS, Field, Topic
 from factorwind.flightlog.writer import FlightWriter, write_flight
 
@@ -43,6 +43,7 @@ __all__ = [
     "Wind",
     "WindEstimate",
     "Wrench",
+    "iter_chunks",
     "read_flight",
     "topic_summary",
     "write_flight",

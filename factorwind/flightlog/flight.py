@@ -119,7 +119,9 @@ class Flight:
 
     ``gaps`` maps each topic read to its gaps, a list of ``(t_start, t_end)``
     in seconds since ``t0_ns`` (the samples either side of the gap).
-    ``vehicle`` is parsed from ``vehicle_toml`` on first access.
+    ``vehicle`` is parsed from ``vehicle_toml`` on first access.  ``span`` is
+    set on the windows of :func:`~factorwind.flightlog.iter_chunks`: the
+    window's ``(start, end)`` in s since ``t0_ns`` (None for a whole flight).
     """
 
     path: Path | None = None
@@ -134,6 +136,7 @@ class Flight:
     wind_truth: Wind | None = None
     collective_thrust: CollectiveThrust | None = None
     estimates: dict[str, WindEstimate] = field(default_factory=dict)
+    span: tuple[float, float] | None = None
 
     @cached_property
     def vehicle(self) -> Vehicle | None:

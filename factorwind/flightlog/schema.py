@@ -22,6 +22,9 @@ import numpy as np
 from factorwind.errors import FlightLogError
 
 FORMAT = "factorwind.flightlog/1"
+FORMAT_V2 = "factorwind.flightlog/2"
+"""Version 1 plus the compact (protobuf) encoding of /imu, /pose and /esc; written only by files that use it."""
+FORMATS = (FORMAT, FORMAT_V2)
 METADATA_NAME = "factorwind"
 VEHICLE_ATTACHMENT = "vehicle.toml"
 VEHICLE_MEDIA_TYPE = "application/toml"

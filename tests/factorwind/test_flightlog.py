@@ -471,9 +471,9 @@ def test_log_time_must_increase_in_file_order(tmp_path, offsets, words):
 
 def test_other_format_version_is_refused(tmp_path):
     path = _raw_mcap(
-        tmp_path / "f.mcap", _imu([IMU_OK]), metadata={"format": "factorwind.flightlog/2"}
+        tmp_path / "f.mcap", _imu([IMU_OK]), metadata={"format": "factorwind.flightlog/3"}
     )
-    assert "factorwind.flightlog/2" in _read_error(path, required=("/imu",))
+    assert "factorwind.flightlog/3" in _read_error(path, required=("/imu",))
 
 
 def test_any_json_layout_reads_like_the_compact_one(tmp_path):
