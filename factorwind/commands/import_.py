@@ -37,6 +37,13 @@ def add_arguments(p):
         "--vehicle",
         help="vehicle file or bundled vehicle name to attach (blackbird: default blackbird-quad)",
     )
+    p.add_argument(
+        "--encoding",
+        choices=("compact", "json"),
+        default="compact",
+        help="compact: /imu, /pose, /esc as protobuf (format v2, faster to read); "
+        "json: every topic as JSON (format v1) (default compact; see docs/flight-log.md)",
+    )
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument(
         "--salvage",
@@ -103,8 +110,18 @@ def _importer(fmt: str):
 
 
 def run(args):
+    from factorwind.flightlog import default_encoding
+
     _check_options(args)
     function = _importer(args.format)
+    with default_encoding(args.encoding):
+        report = _import(function, args)
+    print(json.dumps(report.as_dict(), indent=2) if args.json else report.text())
+    print(f"wrote {report.output}", file=sys.stderr)
+    return 0
+
+
+def _import(function, args):
     if args.format == "px4":
         report = function(args.input, args.output, args.vehicle, salvage=args.salvage)
     elif args.format == "blackbird":  # its default vehicle is the bundled blackbird-quad
@@ -119,6 +136,4 @@ def run(args):
             stamp=args.stamp or "header",
             twist_frame=args.twist_frame or "child",
         )
-    print(json.dumps(report.as_dict(), indent=2) if args.json else report.text())
-    print(f"wrote {report.output}", file=sys.stderr)
-    return 0
+    return report

@@ -30,6 +30,13 @@ def add_arguments(p):
         "--duration", type=float, metavar="S", help="flight length in s (default: the scenario's)"
     )
     p.add_argument("-o", "--output", metavar="FLIGHT.mcap", help="output flight log")
+    p.add_argument(
+        "--encoding",
+        choices=("compact", "json"),
+        default="compact",
+        help="compact: /imu, /pose, /esc as protobuf (format v2, faster to read); "
+        "json: every topic as JSON (format v1) (default compact; see docs/flight-log.md)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
 
 
@@ -49,6 +56,7 @@ def run(args) -> int:
     if args.list:
         print(_listing())
         return 0
+    from factorwind.flightlog import default_encoding
     from factorwind.sim import get_scenario, simulate
     from factorwind.vehicle import resolve_vehicle
 
@@ -68,7 +76,8 @@ def run(args) -> int:
         duration=args.duration,
         progress=not args.quiet and sys.stderr.isatty(),
     )
-    result.write(out)
+    with default_encoding(args.encoding):
+        result.write(out)
     if not args.quiet:
         print(
             f"factorwind simulate: wrote {out}: {scenario.name}, {result.vehicle.name}, "

@@ -26,15 +26,17 @@ from factorwind.flightlog.flight import (
 )
 from factorwind.flightlog.reader import iter_chunks, read_flight, topic_summary
 from factorwind.flightlog.schema import FORMAT, TOPICS, Field, Topic
-from factorwind.flightlog.writer import FlightWriter, write_flight
+from factorwind.flightlog.writer import ENCODINGS, FlightWriter, default_encoding, write_flight
 
 __all__ = [
+    "ENCODINGS",
     "FORMAT",
     "TOPICS",
     "CollectiveThrust",
     "Esc",
     "Field",
     "Flight",
+    "default_encoding",
     "FlightWriter",
     "Imu",
     "Pose",

@@ -6,8 +6,13 @@ ends cleanly; on an exception the temporary file is deleted, so a half-written
 flight log never exists under the destination name.  Messages go to the file
 as they are written (buffered one MCAP chunk, about 1 MiB, at a time).
 
-Numbers are written with Python's shortest round-trip ``repr``, so reading a
-file back gives bit-identical float64 arrays.  Every sample is checked before
+Two encodings (``encoding=``): ``"json"`` writes format v1, every topic as
+JSON with Python's shortest round-trip ``repr`` of each number; ``"compact"``
+writes format v2, ``/imu``, ``/pose`` and ``/esc`` as protobuf messages of
+raw doubles (:mod:`~factorwind.flightlog.protobuf`) and the other topics as
+JSON.  Either way reading a file back gives bit-identical float64 arrays.
+:func:`write_flight` without ``encoding`` uses :func:`default_encoding`'s
+(``"json"`` unless a caller such as a CLI verb set another).  Every sample is checked before
 it is written: an unknown topic or field, a wrong shape, NaN or inf, or a
 ``t_ns`` that does not increase raises :class:`~factorwind.errors.FlightLogError`
 naming the topic and the sample index (0-based, counted per topic).
@@ -15,9 +20,12 @@ naming the topic and the sample index (0-based, counted per topic).
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import json
 import os
 import secrets
+from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
 
@@ -25,9 +33,11 @@ import numpy as np
 from mcap.writer import CompressionType, Writer
 
 from factorwind.errors import FlightLogError
+from factorwind.flightlog import protobuf
 from factorwind.flightlog.flight import series_of
 from factorwind.flightlog.schema import (
     FORMAT,
+    FORMAT_V2,
     MESSAGE_ENCODING,
     METADATA_NAME,
     SCHEMA_ENCODING,
@@ -44,6 +54,29 @@ _WIND_ESTIMATE_TOPICS = tuple(
     t for t, s in TOPICS.items() if s.schema_name == "factorwind.WindEstimate"
 )
 _INT64_MAX = np.iinfo(np.int64).max
+ENCODINGS = ("json", "compact")
+"""``json``: format v1, all JSON; ``compact``: format v2, /imu, /pose and /esc as protobuf."""
+_DEFAULT_ENCODING: contextvars.ContextVar[str] = contextvars.ContextVar("flightlog_encoding", default="json")
+
+
+@contextlib.contextmanager
+def default_encoding(encoding: str) -> Iterator[None]:
+    """Within the ``with`` block, :func:`write_flight` without ``encoding`` writes ``encoding``.
+
+    How a CLI verb chooses the encoding of files that library code (an
+    importer, the simulator) writes through :func:`write_flight`.
+    """
+    _check_encoding("default_encoding", encoding)
+    token = _DEFAULT_ENCODING.set(encoding)
+    try:
+        yield
+    finally:
+        _DEFAULT_ENCODING.reset(token)
+
+
+def _check_encoding(where: object, encoding: str) -> None:
+    if encoding not in ENCODINGS:
+        raise FlightLogError(f"{where}: encoding {encoding!r}: expected one of {', '.join(ENCODINGS)}")
 
 
 class FlightWriter:
@@ -56,6 +89,8 @@ class FlightWriter:
     (MCAP ``log_time``; ``publish_time`` is set equal), strictly increasing
     per topic.  Vectors are in the frames and units of
     :data:`~factorwind.flightlog.TOPICS`: body FRD or world NED, SI.
+    ``encoding`` is ``"json"`` (format v1) or ``"compact"`` (format v2:
+    protobuf for /imu, /pose and /esc); see :data:`ENCODINGS`.
     """
 
     def __init__(
@@ -63,9 +98,12 @@ class FlightWriter:
         path: str | Path,
         vehicle_toml: str | None = None,
         metadata: dict[str, object] | None = None,
+        encoding: str = "json",
     ):
         self.path = Path(path)
-        record = _metadata_record(self.path, metadata)
+        _check_encoding(self.path, encoding)
+        self.encoding = encoding
+        record = _metadata_record(self.path, metadata, FORMAT_V2 if encoding == "compact" else FORMAT)
         self._n_rotors = None
         if vehicle_toml is not None:
             source = f"{self.path}:{VEHICLE_ATTACHMENT}"
@@ -79,7 +117,7 @@ class FlightWriter:
         except OSError as exc:
             raise FlightLogError(f"{self.path}: cannot write: {exc.strerror}") from None
         self._channels: dict[str, int] = {}
-        self._schemas: dict[str, int] = {}
+        self._schemas: dict[tuple[str, str], int] = {}
         self._counts: dict[str, int] = {}
         self._last_t: dict[str, int] = {}
         try:
@@ -230,21 +268,28 @@ class FlightWriter:
         except OSError as exc:
             raise FlightLogError(f"{self.path}: cannot write: {exc}") from None
 
+    def _binary(self, topic: Topic) -> bool:
+        """Whether this topic's messages are protobuf (compact encoding) rather than JSON."""
+        return self.encoding == "compact" and topic.name in protobuf.COMPACT_TOPICS
+
     def _channel(self, topic: Topic) -> int:
         cid = self._channels.get(topic.name)
         if cid is None:
-            sid = self._schemas.get(topic.schema_name)
+            if self._binary(topic):
+                encoding, schema_encoding = protobuf.ENCODING, protobuf.ENCODING
+                data = protobuf.file_descriptor_set(topic)
+            else:
+                encoding, schema_encoding, data = MESSAGE_ENCODING, SCHEMA_ENCODING, schema_bytes(topic)
+            sid = self._schemas.get((topic.schema_name, encoding))
             if sid is None:
-                sid = self._mcap.register_schema(
-                    topic.schema_name, SCHEMA_ENCODING, schema_bytes(topic)
-                )
-                self._schemas[topic.schema_name] = sid
-            cid = self._mcap.register_channel(topic.name, MESSAGE_ENCODING, sid)
+                sid = self._mcap.register_schema(topic.schema_name, schema_encoding, data)
+                self._schemas[(topic.schema_name, encoding)] = sid
+            cid = self._mcap.register_channel(topic.name, encoding, sid)
             self._channels[topic.name] = cid
         return cid
 
     def _encode(self, topic: str, t_ns, arrays: dict) -> tuple[np.ndarray, list[bytes]]:
-        """Check one topic's samples and turn them into JSON messages."""
+        """Check one topic's samples and turn them into messages (JSON or protobuf)."""
         if self._file is None:
             raise FlightLogError(f"{self.path}: the writer is closed")
         spec = TOPICS.get(topic)
@@ -261,7 +306,7 @@ class FlightWriter:
                 raise FlightLogError(
                     f"{where}: unknown field {name!r} (fields: {', '.join(sorted(known))})"
                 )
-        names, columns = [], []
+        rows = {}
         for f in spec.fields:
             value = arrays.get(f.name)
             if value is None:
@@ -270,12 +315,14 @@ class FlightWriter:
                         f"{where}, sample {first}: required field {f.name!r} missing"
                     )
                 continue
-            rows = self._rows(where, first, f, value, len(t))
-            names.append(f.name)
-            columns.append(_json_rows(rows))
+            rows[f.name] = self._rows(where, first, f, value, len(t))
         self._counts[topic] = first + len(t)
         if len(t):
             self._last_t[topic] = int(t[-1])
+        if self._binary(spec):
+            return t, protobuf.encode(spec, rows, len(t))
+        names = list(rows)
+        columns = [_json_rows(r) for r in rows.values()]
         template = "{" + ",".join(f'"{name}":[%s]' for name in names) + "}"
         return t, [(template % parts).encode() for parts in zip(*columns, strict=True)]
 
@@ -326,12 +373,14 @@ class FlightWriter:
         return a
 
 
-def write_flight(path: str | Path, flight) -> None:
+def write_flight(path: str | Path, flight, encoding: str | None = None) -> None:
     """Write a whole :class:`~factorwind.flightlog.Flight` (or any object shaped like one).
 
     All topics are merged into one log_time order; a series without ``t_ns``
-    gets ``flight.t0_ns + round(t * 1e9)``.
+    gets ``flight.t0_ns + round(t * 1e9)``.  ``encoding`` is ``"json"`` or
+    ``"compact"`` (:class:`FlightWriter`); None means :func:`default_encoding`'s.
     """
+    encoding = _DEFAULT_ENCODING.get() if encoding is None else encoding
     t0_ns = int(getattr(flight, "t0_ns", 0))
     batches = []
     for topic, spec in TOPICS.items():
@@ -346,18 +395,27 @@ def write_flight(path: str | Path, flight) -> None:
         path,
         vehicle_toml=getattr(flight, "vehicle_toml", None),
         metadata=getattr(flight, "metadata", None),
+        encoding=encoding,
     ) as writer:
         writer._write_interleaved(batches)
 
 
-def _metadata_record(path: Path, metadata: dict | None) -> dict[str, str]:
-    """The ``factorwind`` metadata record: format first, then the caller's keys as text."""
-    record = {"format": FORMAT}
+def _metadata_record(path: Path, metadata: dict | None, fmt: str) -> dict[str, str]:
+    """The ``factorwind`` metadata record: format first, then the caller's keys as text.
+
+    A ``format`` key in ``metadata`` (a flight read back and written again)
+    is replaced by the writer's own when it names a version this writer can
+    write, since the encoding decides the version.
+    """
+    record = {"format": fmt}
     for key, value in (metadata or {}).items():
         if not isinstance(key, str) or not key:
             raise FlightLogError(f"{path}: metadata key {key!r}: expected a non-empty string")
-        if key == "format" and value != FORMAT:
-            raise FlightLogError(f"{path}: metadata 'format' must be {FORMAT!r}, got {value!r}")
+        if key == "format":
+            if value not in (FORMAT, FORMAT_V2):
+                expected = f"{FORMAT!r} or {FORMAT_V2!r}"
+                raise FlightLogError(f"{path}: metadata 'format' must be {expected}, got {value!r}")
+            continue
         if isinstance(value, str):
             record[key] = value
         elif isinstance(value, bool | int | float):

@@ -275,7 +275,7 @@ def test_writer_counts_sample_indices_across_calls(tmp_path):
 
 def test_writer_rejects_bad_metadata_and_wind_topics(tmp_path):
     with pytest.raises(FlightLogError, match="format"):
-        FlightWriter(tmp_path / "m.mcap", metadata={"format": "factorwind.flightlog/2"})
+        FlightWriter(tmp_path / "m.mcap", metadata={"format": "factorwind.flightlog/3"})
     with pytest.raises(FlightLogError, match="metadata 'seed'"):
         FlightWriter(tmp_path / "m.mcap", metadata={"seed": [1, 2]})
     with pytest.raises(FlightLogError, match="not a wind-estimate topic"):
