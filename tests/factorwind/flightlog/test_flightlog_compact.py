@@ -246,6 +246,43 @@ def test_writer_refuses_an_unknown_encoding(tmp_path):
 # ------------------------------------------------------------ the CLI
 
 
+class _FakeResult:
+    """What ``simulate`` returns, as far as the command uses it: writes a small flight with write_flight."""
+
+    def __init__(self, data):
+        self.data = data
+        self.vehicle = type("V", (), {"name": "generic-quad-x"})()
+        self.time = np.array([0.0, 0.002])
+
+    def write(self, path):
+        _write_flight_of(path, self.data)
+
+
+def _write_flight_of(path, data):
+    from factorwind.flightlog import Esc, Flight, Imu, Pose
+
+    def series(cls, topic):
+        t_ns, fields = data[topic]
+        return cls(t=(t_ns - T0) / 1e9, t_ns=t_ns, **fields)
+
+    write_flight(path, Flight(t0_ns=T0, vehicle_toml=QUAD_TOML, imu=series(Imu, "/imu"), pose=series(Pose, "/pose"),
+                              esc=series(Esc, "/esc")))
+
+
+def test_simulate_command_passes_its_encoding_to_the_writer(tmp_path, monkeypatch):
+    import factorwind.sim
+
+    data = _flight_data(n=3)
+    monkeypatch.setattr(factorwind.sim, "simulate", lambda *args, **kwargs: _FakeResult(data))
+    compact, plain = tmp_path / "c.mcap", tmp_path / "j.mcap"
+    assert main(["simulate", "gusts", "--quiet", "-o", str(compact)]) == 0
+    assert main(["simulate", "gusts", "--quiet", "-o", str(plain), "--encoding", "json"]) == 0
+    assert _encodings(compact)["/imu"][0] == "protobuf" and _encodings(plain)["/imu"][0] == "json"
+    with pytest.raises(SystemExit):  # argparse: invalid choice
+        main(["simulate", "gusts", "--quiet", "-o", str(plain), "--encoding", "xml"])
+
+
+@pytest.mark.slow
 def test_simulate_writes_compact_by_default_and_json_on_request(tmp_path):
     compact, plain = tmp_path / "c.mcap", tmp_path / "j.mcap"
     base = ["simulate", "gusts", "--seed", "3", "--duration", "0.5", "--quiet", "-o"]
