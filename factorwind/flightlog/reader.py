@@ -70,18 +70,23 @@ def read_flight(
     path = Path(path)
     selected, required = _selection(required, topics)
     log = _Log(path)
-    buckets: dict[str, list[Piece]] = {}
+    readers: dict[str, _TopicReader] = {}
+    decoded: dict[str, list[tuple[np.ndarray, dict[str, np.ndarray]]]] = {}
     with open_mcap(path) as f:
+        # each chunk's messages are decoded as they come: memory holds arrays, not message bytes
         for name, piece in scan_records(path, f, log.scan, lambda ch: ch.topic if ch.topic in selected else None):
-            buckets.setdefault(name, []).append(piece)
+            if name not in readers:
+                readers[name] = _TopicReader(log, TOPICS[name])
+            decoded.setdefault(name, []).append(readers[name].decode(piece))
     log.check_required(required)
     flight = log.flight()
-    for name in [t for t in TOPICS if t in buckets]:
-        pieces = buckets.pop(name)  # the raw bytes go as soon as their topic is decoded
-        reader = _TopicReader(log, TOPICS[name], flight)
-        series = reader.series(_joined(pieces))
-        del pieces
-        _attach(flight, TOPICS[name], series)
+    for name in [t for t in TOPICS if t in decoded]:
+        readers[name].check_vehicle(flight)
+        parts = decoded.pop(name)
+        t_ns = np.concatenate([t for t, _ in parts])
+        arrays = {k: np.concatenate([a[k] for _, a in parts]) for k in parts[0][1]}
+        del parts
+        _attach(flight, TOPICS[name], readers[name].series(flight, t_ns, arrays))
     for name in flight.topics:
         flight.gaps[name] = _gaps(path, name, flight.series(name).t)
     return flight
@@ -248,16 +253,6 @@ class _Log:
         return found.pop()
 
 
-def _joined(pieces: list[Piece]) -> Piece:
-    if len(pieces) == 1:
-        return pieces[0]
-    return Piece(
-        np.concatenate([p.times for p in pieces]),
-        np.concatenate([p.data for p in pieces]),
-        np.concatenate([p.lengths for p in pieces]),
-    )
-
-
 def _attach(flight: Flight, topic: Topic, series: Series) -> None:
     if topic.attribute == "estimates":
         flight.estimates[topic.name] = series
@@ -271,17 +266,18 @@ def _attach(flight: Flight, topic: Topic, series: Series) -> None:
 class _TopicReader:
     """Decodes and checks the samples of one topic, a piece at a time, counting samples across pieces."""
 
-    def __init__(self, log: _Log, topic: Topic, flight: Flight):
+    def __init__(self, log: _Log, topic: Topic):
         self.topic = topic
-        self.flight = flight
         self.where = f"{log.path}: topic {topic.name}"
         self.encoding = log.encoding(topic)
         self.count = 0
         self.last_ns: int | None = None
-        self.rotors: tuple[int, str] | None = None
+        self.rotors: int | None = None
+        self.rotor_field: str | None = None
+        self.fields: set[str] | None = None
 
-    def series(self, piece: Piece) -> Series:
-        """The piece's samples as a series (sample indices continue from earlier pieces)."""
+    def decode(self, piece: Piece) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The piece's (N,) log_times and field -> (N, *shape) arrays (sample indices continue from earlier pieces)."""
         t_ns = self._log_times(piece.times)
         if self.encoding == protobuf.ENCODING:
             arrays = protobuf.decode_protobuf_topic(self.where, self.topic, piece.data, piece.lengths, self.count)
@@ -291,7 +287,21 @@ class _TopicReader:
         self.count += len(t_ns)
         if len(t_ns):
             self.last_ns = int(t_ns[-1])
-        return SERIES_TYPES[self.topic.schema_name](t=(t_ns - self.flight.t0_ns) / 1e9, t_ns=t_ns, **arrays)
+        return t_ns, arrays
+
+    def series(self, flight: Flight, t_ns: np.ndarray, arrays: dict[str, np.ndarray]) -> Series:
+        return SERIES_TYPES[self.topic.schema_name](t=(t_ns - flight.t0_ns) / 1e9, t_ns=t_ns, **arrays)
+
+    def check_vehicle(self, flight: Flight) -> None:
+        """A per-rotor field must have one number per rotor of the attached vehicle, when there is one."""
+        if self.rotors is None or flight.vehicle_toml is None:
+            return
+        n = flight.vehicle.n_rotors
+        if self.rotors != n:
+            raise FlightLogError(
+                f"{self.where}, sample 0: field {self.rotor_field!r}: expected {n} numbers (one per rotor "
+                f"of the attached {VEHICLE_ATTACHMENT}), got {self.rotors}"
+            )
 
     def _log_times(self, t_ns: np.ndarray) -> np.ndarray:
         """(N,) int64 log_time, checked strictly increasing in file order (also across pieces)."""
@@ -330,8 +340,8 @@ class _TopicReader:
                 continue
             if f.size is None:
                 if self.rotors is None:
-                    self.rotors = _rotor_count(self.flight, values.shape[1])
-                expected, why = self.rotors
+                    self.rotors, self.rotor_field = values.shape[1], f.name
+                expected, why = self.rotors, f" (one per rotor, as in {self.rotor_field})"
             else:
                 expected, why = f.size, ""
             if values.shape[1] != expected:
@@ -342,15 +352,14 @@ class _TopicReader:
             check_values(where, f.name, values, first)
             shape = (values.shape[1],) if f.size is None else f.shape
             out[f.name] = values.reshape((len(values), *shape))
+        if self.fields is None:
+            self.fields = set(out)
+        elif set(out) != self.fields:
+            name = sorted(set(out) ^ self.fields)[0]
+            where_missing = "these samples" if name in self.fields else "earlier samples"
+            raise FlightLogError(f"{where}, sample {first}: field {name!r} (present in other samples) "
+                                 f"missing in {where_missing}")
         return out
-
-
-def _rotor_count(flight: Flight, got: int) -> tuple[int, str]:
-    """The rotor count a per-rotor field must have, and why."""
-    vehicle = flight.vehicle
-    if vehicle is None:
-        return got, " (one per rotor, as in rotor_speed)"
-    return vehicle.n_rotors, f" (one per rotor of the attached {VEHICLE_ATTACHMENT})"
 
 
 def _describe(counts: dict[str, tuple[int, str]]) -> str:
@@ -412,20 +421,20 @@ class _Stream:
                     if not self.present <= seen:
                         continue  # t0_ns is the first log_time over every known topic: wait for all
                     base = log.flight()
-                    pending = {n: _Pending(_TopicReader(log, TOPICS[n], base)) for n in self.names}
+                    pending = {n: _Pending(_TopicReader(log, TOPICS[n])) for n in self.names}
                     for n, p in waiting:
-                        self._add(pending[n], p)
+                        self._add(base, pending[n], p)
                     waiting = []
                 else:
-                    self._add(pending[name], piece)
+                    self._add(base, pending[name], piece)
                 while all(p.latest_ns is not None and p.latest_ns >= self._edge(base, k + 1) for p in pending.values()):
                     yield self._window(base, pending, k)
                     k += 1
         if base is None:  # fewer topics than the summary promised: take what there is
             base = log.flight()
-            pending = {n: _Pending(_TopicReader(log, TOPICS[n], base)) for n in self.names}
+            pending = {n: _Pending(_TopicReader(log, TOPICS[n])) for n in self.names}
             for n, p in waiting:
-                self._add(pending[n], p)
+                self._add(base, pending[n], p)
         last = max((p.latest_ns for p in pending.values() if p.latest_ns is not None), default=None)
         while last is not None and self._edge(base, k) <= last:
             yield self._window(base, pending, k)
@@ -435,8 +444,9 @@ class _Stream:
         return base.t0_ns + round(k * self.seconds * 1e9)
 
     @staticmethod
-    def _add(pending: _Pending, piece: Piece) -> None:
-        series = pending.reader.series(piece)
+    def _add(base: Flight, pending: _Pending, piece: Piece) -> None:
+        series = pending.reader.series(base, *pending.reader.decode(piece))
+        pending.reader.check_vehicle(base)
         if len(series):
             pending.parts.append(series)
             pending.latest_ns = int(series.t_ns[-1])

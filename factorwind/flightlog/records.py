@@ -33,6 +33,7 @@ import zstandard
 from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Metadata, Schema
 from mcap.stream_reader import ReadDataStream
+from numpy.lib.stride_tricks import sliding_window_view
 
 from factorwind.errors import FlightLogError
 
@@ -239,12 +240,20 @@ def _chunk_pieces(path, chunk, indexes, scan, key) -> Iterator[tuple[str, Piece]
         scan.first_ns.setdefault(cid, int(times[np.argmax(mine)]))
         if (name := key(cid)) is not None:
             groups.setdefault(name, []).append(cid)
+    buffer = np.frombuffer(data, dtype=np.uint8)
     for name, members in groups.items():
-        mine = np.isin(cids, members)
+        mine = cids == members[0] if len(members) == 1 else np.isin(cids, members)
         s, e = starts[mine], ends[mine]
-        # one slice per message is cheaper than a numpy gather of every byte (measured)
-        joined = b"\n" + b"\n".join([data[a:b] for a, b in zip(s.tolist(), e.tolist(), strict=True)])
-        yield name, Piece(times[mine], np.frombuffer(joined, dtype=np.uint8), e - s)
+        lengths = e - s
+        if len(lengths) and (lengths == lengths[0]).all():
+            # equal lengths (a binary encoding): one gather of the payloads and the byte before each
+            gathered = sliding_window_view(buffer, int(lengths[0]) + 1)[s - 1]  # a row copy per message
+            gathered[:, 0] = _SEPARATOR
+            joined = gathered.reshape(-1)
+        else:  # one slice per message is cheaper than a numpy gather of every byte (measured)
+            text = b"\n" + b"\n".join([data[a:b] for a, b in zip(s.tolist(), e.tolist(), strict=True)])
+            joined = np.frombuffer(text, dtype=np.uint8)
+        yield name, Piece(times[mine], joined, lengths)
 
 
 def _located_by_walk(path, offset, data: bytes, scan: Scan):
@@ -274,12 +283,6 @@ def _located_by_walk(path, offset, data: bytes, scan: Scan):
     )
 
 
-def _gather_uint(buffer: np.ndarray, at: np.ndarray, size: int) -> np.ndarray:
-    """Little-endian unsigned integers of ``size`` bytes at offsets ``at`` of ``buffer``."""
-    raw = buffer[at[:, None] + np.arange(size)]
-    return np.ascontiguousarray(raw).view(f"<u{size}")[:, 0]
-
-
 def _located_by_index(path, offset, data: bytes, indexes: dict[int, bytes], scan: Scan):
     """Like :func:`_located_by_walk` but from the message indexes, or None when they do not cover the chunk."""
     if not indexes:
@@ -303,14 +306,15 @@ def _located_by_index(path, offset, data: bytes, indexes: dict[int, bytes], scan
     header = _RECORD.size + _MESSAGE_HEADER
     if at[0] < 0 or at[-1] + header > len(data) or (np.diff(at) < header).any():
         return None
-    if (buffer[at] != OP_MESSAGE).any():
+    head = sliding_window_view(buffer, header)[at]  # per message: opcode, length, channel, sequence, log_time
+    if (head[:, 0] != OP_MESSAGE).any():
         return None
-    ends = at + _RECORD.size + _gather_uint(buffer, at + 1, 8).astype(np.int64)
+    ends = at + _RECORD.size + np.ascontiguousarray(head[:, 1:9]).view("<u8")[:, 0].astype(np.int64)
     if (ends[:-1] > at[1:]).any() or ends[-1] > len(data) or (ends < at + header).any():
         return None
-    if (_gather_uint(buffer, at + 9, 2) != cids).any():
+    if (np.ascontiguousarray(head[:, 9:11]).view("<u2")[:, 0] != cids).any():
         return None
-    times = _gather_uint(buffer, at + 15, 8)
+    times = np.ascontiguousarray(head[:, 15:23]).view("<u8")[:, 0]
     if (times != table[:, 0]).any():
         return None
     # the bytes no index covers must hold no message: walk them (Schema and Channel records)
