@@ -1,15 +1,17 @@
-"""Flight-log format v1: MCAP files with JSON messages, one topic per sensor.
+"""Flight-log formats v1 and v2: MCAP files with JSON (and, in v2, protobuf) messages, one topic per sensor.
 
-The contract (topics, fields, frames, units, times, attachment, metadata,
-validation and gap handling) is ``docs/flight-log.md``; :data:`TOPICS` is its
-machine-readable form.  Typical use::
+The contract (topics, fields, frames, units, times, encodings, attachment,
+metadata, validation and gap handling) is ``docs/flight-log.md``;
+:data:`TOPICS` is its machine-readable form.  Typical use::
 
-    from factorwind.flightlog import read_flight, FlightWriter
+    from factorwind.flightlog import read_flight, iter_chunks, FlightWriter
 
     flight = read_flight("flight.mcap", required=("/imu", "/pose", "/esc"))
     flight.imu.accel          # (N, 3) specific force, body FRD, m/s²
+    for window in iter_chunks("flight.mcap", seconds=1.0):
+        window.imu.accel      # the samples of one second
 
-    with FlightWriter("out.mcap", vehicle_toml=text, metadata={"generator": "me"}) as w:
+    with FlightWriter("out.mcap", vehicle_toml=text, metadata={"generator": "me"}, encoding="compact") as w:
         w.write_topic("/imu", t_ns, accel=accel, gyro=gyro)
 """
 
