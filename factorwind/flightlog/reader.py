@@ -115,13 +115,12 @@ def iter_chunks(
     if not np.isfinite(seconds) or seconds <= 0:
         raise FlightLogError(f"{path}: iter_chunks seconds must be a positive number, got {seconds!r}")
     selected, required = _selection(required, topics)
-    present = {t for t, (n, _) in topic_summary(path).items() if n and t in TOPICS}
+    summary = topic_summary(path)
+    present = {t: n for t, (n, _) in summary.items() if n and t in TOPICS}
     missing = [t for t in required if t not in present]
     if missing:
-        raise FlightLogError(
-            f"{path}: required topic(s) {', '.join(missing)} missing; the file has "
-            f"{_describe(topic_summary(path))}"
-        )
+        listed = _describe(summary)
+        raise FlightLogError(f"{path}: required topic(s) {', '.join(missing)} missing; the file has {listed}")
     names = [t for t in TOPICS if t in selected and t in present]
     if names:
         yield from _Stream(path, seconds, names, present).windows()
@@ -400,7 +399,9 @@ class _Pending:
 
 
 class _Stream:
-    def __init__(self, path: Path, seconds: float, names: list[str], present: set[str]):
+    """The windows of one file; ``present`` maps every known topic in the file to its message count."""
+
+    def __init__(self, path: Path, seconds: float, names: list[str], present: dict[str, int]):
         self.path = path
         self.seconds = seconds
         self.names = names
@@ -418,7 +419,7 @@ class _Stream:
                 if base is None:
                     waiting.append((name, piece))
                     seen = {log.scan.channels[c].topic for c in log.scan.first_ns}
-                    if not self.present <= seen:
+                    if not set(self.present) <= seen:
                         continue  # t0_ns is the first log_time over every known topic: wait for all
                     base = log.flight()
                     pending = {n: _Pending(_TopicReader(log, TOPICS[n])) for n in self.names}
@@ -427,7 +428,7 @@ class _Stream:
                     waiting = []
                 else:
                     self._add(base, pending[name], piece)
-                while all(p.latest_ns is not None and p.latest_ns >= self._edge(base, k + 1) for p in pending.values()):
+                while self._ready(base, pending, k):
                     yield self._window(base, pending, k)
                     k += 1
         if base is None:  # fewer topics than the summary promised: take what there is
@@ -439,6 +440,18 @@ class _Stream:
         while last is not None and self._edge(base, k) <= last:
             yield self._window(base, pending, k)
             k += 1
+
+    def _ready(self, base: Flight, pending: dict[str, _Pending], k: int) -> bool:
+        """Whether window k is complete and not past the samples read so far."""
+        latest = max((p.latest_ns for p in pending.values() if p.latest_ns is not None), default=None)
+        if latest is None or self._edge(base, k) > latest:
+            return False
+        return all(self._past(p, self._edge(base, k + 1)) for p in pending.values())
+
+    def _past(self, p: _Pending, edge: int) -> bool:
+        """Whether no sample of this topic before ``edge`` can still come: one at or past it came, or all did."""
+        done = p.reader.count >= self.present[p.reader.topic.name]
+        return done or (p.latest_ns is not None and p.latest_ns >= edge)
 
     def _edge(self, base: Flight, k: int) -> int:
         return base.t0_ns + round(k * self.seconds * 1e9)

@@ -193,10 +193,11 @@ def test_windows_keep_empty_series_with_their_shapes_through_a_gap(tmp_path):
     with FlightWriter(path, vehicle_toml=QUAD_TOML) as w:
         w._write_interleaved([
             ("/imu", t, {"accel": np.ones((200, 3)), "gyro": np.zeros((200, 3))}),
-            ("/esc", t, {"rotor_speed": np.ones((200, 4)), "current": np.ones((200, 4))}),
+            ("/esc", t[:50], {"rotor_speed": np.ones((50, 4)), "current": np.ones((50, 4))}),  # ends early
         ])
     windows = list(iter_chunks(path, seconds=1.0, required=("/imu", "/esc")))
     assert [len(w.imu) for w in windows] == [100, 0, 0, 0, 100]
+    assert [len(w.esc) for w in windows] == [50, 0, 0, 0, 0]
     assert windows[2].esc.rotor_speed.shape == (0, 4) and windows[2].imu.accel.shape == (0, 3)
     assert windows[2].pose is None
 
