@@ -282,6 +282,29 @@ def test_simulate_command_passes_its_encoding_to_the_writer(tmp_path, monkeypatc
         main(["simulate", "gusts", "--quiet", "-o", str(plain), "--encoding", "xml"])
 
 
+def test_import_command_passes_its_encoding_to_the_writer(tmp_path, monkeypatch):
+    import factorwind.commands.import_ as command
+
+    data = _flight_data(n=3)
+
+    class Report:
+        def __init__(self, output):
+            self.output = output
+
+        def text(self):
+            return "report"
+
+    def fake_px4(source, output, vehicle, salvage=False):
+        _write_flight_of(output, data)
+        return Report(output)
+
+    monkeypatch.setattr(command, "_importer", lambda fmt: fake_px4)
+    compact, plain = tmp_path / "c.mcap", tmp_path / "j.mcap"
+    assert main(["import", "px4", "in.ulg", "-o", str(compact)]) == 0
+    assert main(["import", "px4", "in.ulg", "-o", str(plain), "--encoding", "json"]) == 0
+    assert _encodings(compact)["/imu"][0] == "protobuf" and _encodings(plain)["/imu"][0] == "json"
+
+
 @pytest.mark.slow
 def test_simulate_writes_compact_by_default_and_json_on_request(tmp_path):
     compact, plain = tmp_path / "c.mcap", tmp_path / "j.mcap"
