@@ -491,7 +491,7 @@ class _Stream:
     def _shapes(base: Flight, topic: Topic) -> dict[str, tuple[int, ...]]:
         """Per-sample shapes of a topic's required fields, before any sample was read."""
         rotors = base.vehicle.n_rotors if base.vehicle is not None else 0
-        shapes = {"t": (), "t_ns": ()}
+        shapes: dict[str, tuple[int, ...]] = {"t": (), "t_ns": ()}
         for f in topic.fields:
             if f.required:
                 shapes[f.name] = (rotors,) if f.size is None else f.shape
