@@ -58,10 +58,12 @@ def hover_rotor_speed(vehicle) -> np.ndarray:
 
 def _motor_model(vehicle):
     """(k_q0, k_q1, figure of merit) arrays, or None when the vehicle file gives no motor model."""
+    from factorwind.errors import VehicleError
+
     try:
         k_q0, k_q1 = np.asarray(vehicle.k_q0, dtype=float), np.asarray(vehicle.k_q1, dtype=float)
         fm = np.asarray(vehicle.figure_of_merit, dtype=float)
-    except (TypeError, ValueError, AttributeError):
+    except (TypeError, ValueError, AttributeError, VehicleError):  # a drag-only vehicle file
         return None
     if not (np.all(np.isfinite(k_q0)) and np.all(k_q0 > 0) and np.all(np.isfinite(fm)) and np.all(fm > 0)):
         return None
@@ -146,7 +148,9 @@ def current_problem(flight, vehicle, where: str = "") -> str | None:
     if not np.any(current != 0):
         return f"{where}/esc current: zero throughout (not measured)"
     if _motor_model(vehicle) is None:
-        return f"vehicle {vehicle.name!r} has no motor model (k_q0, figure_of_merit), which power needs"
+        lacking = vehicle.missing(("power",)) if hasattr(vehicle, "missing") else []
+        what = ", ".join(lacking[:3]) + (", ..." if len(lacking) > 3 else "") if lacking else "k_q0, figure_of_merit"
+        return f"vehicle {vehicle.name!r} has no motor model ({what}), which power needs"
     expected = hover_current(vehicle)
     if expected is None:
         return (f"vehicle {vehicle.name!r}: its motor model (k_q0, k_q1) cannot make the hover torque "

@@ -43,6 +43,13 @@ def add_arguments(p):
         "--no-faults", action="store_true", help="fly the scenario without its faults (contacts, ESC faults)"
     )
     p.add_argument("-o", "--output", metavar="FLIGHT.mcap", help="output flight log")
+    p.add_argument(
+        "--encoding",
+        choices=("compact", "json"),
+        default="compact",
+        help="compact: /imu, /pose, /esc as protobuf (format v2, faster to read); "
+        "json: every topic as JSON (format v1) (default compact; see docs/flight-log.md)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
 
 
@@ -86,6 +93,7 @@ def run(args) -> int:
     if args.list:
         print(_listing())
         return 0
+    from factorwind.flightlog import default_encoding
     from factorwind.sim import get_scenario, simulate
     from factorwind.vehicle import resolve_vehicle
 
@@ -108,7 +116,8 @@ def run(args) -> int:
         mismatch=mismatch,
         faults=() if args.no_faults else None,
     )
-    result.write(out)
+    with default_encoding(args.encoding):
+        result.write(out)
     if not args.quiet:
         print(
             f"factorwind simulate: wrote {out}: {scenario.name}, {result.vehicle.name}, "

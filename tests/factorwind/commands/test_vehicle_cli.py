@@ -165,11 +165,14 @@ def test_drag_only_vehicle_file_for_a_drag_only_estimate(flights, tmp_path, caps
     veh.write_text("\n".join(keep).replace("inertia = 2.235e-5", ""))
     good = str(flights / "good.mcap")
     out = str(tmp_path / "w.mcap")
-    # power is a default source where /esc exists: the error names every missing field and the way out
-    assert main(["estimate", good, "--vehicle", str(veh), "--method", "smooth", "-o", out, "--quiet"]) == 2
-    err = _error(capsys)
-    assert "'rotor[0..5].k_q0', 'rotor[0..5].inertia', 'rotor[0..5].figure_of_merit'" in err
-    assert "--sources drag" in err
+    # power is a default source only where the vehicle has a motor model: left out, and the note says why
+    assert main(["estimate", good, "--vehicle", str(veh), "--method", "smooth", "-o", out]) == 0
+    err = capsys.readouterr().err
+    assert "power-based estimation left out" in err and "no motor model" in err and "rotor[0].k_q0" in err
+    # asked for, power names every missing field
+    assert main(["estimate", good, "--vehicle", str(veh), "--sources", "power,drag", "--method", "smooth", "-o", out,
+                 "--quiet"]) == 2
+    assert "no motor model" in _error(capsys)
     assert main(["estimate", good, "--vehicle", str(veh), "--sources", "drag", "--method", "smooth", "-o", out,
                  "--quiet"]) == 0
 
