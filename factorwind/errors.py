@@ -32,3 +32,7 @@ class CalibrationError(FactorwindError):
 
 class FlightLogWarning(UserWarning):
     """A flight log is usable but imperfect (for example a gap in a topic)."""
+
+
+class OutputError(FactorwindError):
+    """An output file cannot be written where the user asked (missing folder, read-only, immutable...)."""
