@@ -15,6 +15,11 @@ linearly to the estimate times.  Metrics, all in m/s unless said:
 
 The first ``skip`` seconds (the estimator's convergence from its prior) are
 left out; the default is 2 s.
+
+:func:`check_covariance` refuses a covariance that is not positive definite
+(NEES and σ would be meaningless), and :func:`truth_mismatch` says when the
+truth flight does not cover the estimate's time span or looks like another
+flight than the one estimated.
 """
 
 from __future__ import annotations
@@ -24,6 +29,63 @@ import numpy as np
 from factorwind.errors import EstimationError
 
 DIRECTION_MIN_SPEED = 0.5
+IDENTITY_KEYS = ("scenario", "seed", "source")
+"""Flight-log metadata keys that tell one flight from another (simulator scenario and seed, imported log)."""
+COVERAGE_MIN = 0.9
+"""Warn when the truth covers less than this fraction of the estimate's time span."""
+NEES_HUGE = 30.0
+"""A NEES ten times the ideal 3: the estimate is badly inconsistent, or the truth is not this flight's."""
+
+
+def check_covariance(t, covariance, where: str) -> None:
+    """Raise EstimationError naming the first sample whose finite covariance (K,3,3) is not positive definite."""
+    cov = np.asarray(covariance, dtype=float)
+    finite = np.all(np.isfinite(cov.reshape(len(cov), -1)), axis=1)
+    if not finite.any():
+        return
+    sym = 0.5 * (cov[finite] + np.swapaxes(cov[finite], 1, 2))
+    low = np.linalg.eigvalsh(sym)[:, 0]
+    bad = np.flatnonzero(low <= 0)
+    if len(bad):
+        k = int(np.flatnonzero(finite)[bad[0]])
+        diag = np.diagonal(cov[k])
+        raise EstimationError(
+            f"{where}: covariance at t = {t[k]:.3f} s (sample {k}) is not positive definite (smallest eigenvalue "
+            f"{low[bad[0]]:.3g} (m/s)², variances N/E/D {diag[0]:.3g} / {diag[1]:.3g} / {diag[2]:.3g}); "
+            f"{len(bad)} of {int(finite.sum())} samples are; expected symmetric positive-definite 3x3 in (m/s)²")
+
+
+def truth_mismatch(estimate_meta: dict, truth_meta: dict, span: tuple[float, float],
+                   truth_span: tuple[float, float], nees: float | None = None) -> list[str]:
+    """Reasons to doubt that the truth belongs to the estimated flight (empty: none).
+
+    ``estimate_meta``: the estimate file's metadata (``source_identity``, written by
+    :func:`factorwind.estimation.output.write_estimates`); ``truth_meta``: the truth
+    flight's; ``span`` / ``truth_span``: (first, last) s of the estimate and of the
+    truth on one clock; ``nees``: the largest NEES found, or None.
+    """
+    import json
+
+    reasons = []
+    try:
+        identity = json.loads(estimate_meta.get("source_identity", "{}"))
+    except ValueError:
+        identity = {}
+    differ = [f"{k} {identity[k]!r} in the estimated flight but {truth_meta[k]!r} in the truth"
+              for k in IDENTITY_KEYS if k in identity and k in truth_meta and str(identity[k]) != str(truth_meta[k])]
+    if differ:
+        reasons.append("it looks like another flight: " + "; ".join(differ))
+    length = span[1] - span[0]
+    covered = max(0.0, min(span[1], truth_span[1]) - max(span[0], truth_span[0]))
+    if length > 0 and covered < COVERAGE_MIN * length:
+        reasons.append(f"it covers {covered:.1f} s of the estimate's {length:.1f} s "
+                       f"(estimate {span[0]:.1f} to {span[1]:.1f} s, truth {truth_span[0]:.1f} to "
+                       f"{truth_span[1]:.1f} s on the estimate's clock)")
+    if nees is not None and nees > NEES_HUGE and reasons:
+        reasons.append(f"NEES {nees:.0f} (3 ideal) agrees")
+    elif nees is not None and nees > NEES_HUGE:
+        reasons.append(f"NEES {nees:.0f} against 3 ideal: is the truth from the estimated flight?")
+    return reasons
 
 
 def truth_at(truth_t, truth_wind, t):

@@ -207,7 +207,7 @@ def _translate(exc: OSError, targets) -> OutputError | None:
     name = Path(exc.filename)
     for target, tmp, option in targets:
         # the temporary itself, or a writer's own temporary beside it
-        beside = name.parent == tmp.parent and name.name.startswith((f".{target.name}.", f".{target.stem}."))
+        beside = name.parent == tmp.parent and (tmp.name in name.name or name.name.startswith(f".{target.name}."))
         if name == tmp or beside:
             return OutputError(f"{_where(target, option)}: {reason(exc)}")
     return None

@@ -29,6 +29,10 @@ def _save(fig, path):
     try:
         fig.savefig(tmp, dpi=110)
         os.replace(tmp, path)
+    except OSError as exc:
+        from factorwind.outputs import reason
+
+        raise FactorwindError(f"{path}: cannot write the plot: {reason(exc)}") from None
     finally:
         plt.close(fig)
         tmp.unlink(missing_ok=True)

@@ -134,6 +134,10 @@ class Calibration:
         try:
             tmp.write_text(self.to_toml(), encoding="utf-8")
             os.replace(tmp, path)
+        except OSError as exc:
+            from factorwind.outputs import reason
+
+            raise CalibrationError(f"{path}: cannot write: {reason(exc)}") from None
         finally:
             tmp.unlink(missing_ok=True)
 

@@ -30,14 +30,17 @@ def add_arguments(p):
 def run(args):
     from factorwind.calibration import calibrate
     from factorwind.flightlog import read_flight
+    from factorwind.outputs import OutputSet
     from factorwind.vehicle import resolve_vehicle
 
     required = ("/imu", "/pose") if args.still_air else ("/imu", "/pose", "/wind/truth")
-    flights = [read_flight(f, required=required) for f in args.flights]
-    vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
-    cal, report = calibrate(flights, vehicle, still_air=args.still_air, rbf_centres=args.rbf_centres,
-                            fit_thrust=args.fit_thrust)
-    cal.write(args.output)
+    with OutputSet() as outs:  # checked before the fit, renamed into place after it
+        toml = outs.add(args.output, "-o")
+        flights = [read_flight(f, required=required) for f in args.flights]
+        vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
+        cal, report = calibrate(flights, vehicle, still_air=args.still_air, rbf_centres=args.rbf_centres,
+                                fit_thrust=args.fit_thrust)
+        cal.write(toml)
     if not args.quiet:
         print(report.format())
         print(f"wrote {args.output}", file=sys.stderr)

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from factorwind.errors import FactorwindError
+from factorwind.outputs import OutputSet
 
 NAME = "estimate"
 HELP = "estimate the wind (with covariance) from a flight log"
@@ -175,18 +176,36 @@ def summary_lines(series) -> list[str]:
 
 
 def run(args):
-    from factorwind.baselines.flight import BASELINES, TOPIC_PREFIX, check_baseline, run_baseline
-    from factorwind.estimation import METHODS, estimate
-    from factorwind.estimation.output import write_csv, write_estimates
-    from factorwind.flightlog import TOPICS
+    from factorwind.baselines.flight import BASELINES
+    from factorwind.estimation import METHODS
 
     methods = [m.strip() for m in args.method.split(",") if m.strip()]
     bad = [m for m in methods if m not in METHODS + BASELINES]
     if bad or not methods:
         raise FactorwindError(
             f"--method: expected some of {list(METHODS + BASELINES)}, got {args.method!r}")
-    if Path(args.output).resolve() == Path(args.flight).resolve():
-        raise FactorwindError(f"{args.output}: the output would overwrite the input flight")
+    for option, path in (("-o", args.output), ("--csv", args.csv)):
+        if path and Path(path).resolve() == Path(args.flight).resolve():
+            raise FactorwindError(f"{path} ({option}): the output would overwrite the input flight")
+    with OutputSet() as outs:  # checked now, before the estimation; renamed together at the end
+        mcap = outs.add(args.output, "-o")
+        csv = outs.add(args.csv, "--csv") if args.csv else None
+        series = _estimate_and_write(args, methods, mcap, csv)
+    if not args.quiet:
+        for s in series:
+            for line in summary_lines(s):
+                print(line, file=sys.stderr)
+        print(f"wrote {args.output}" + (f" and {args.csv}" if args.csv else ""), file=sys.stderr)
+    return 0
+
+
+def _estimate_and_write(args, methods, mcap, csv) -> list:
+    """Run every method and write the estimates to the temporaries ``mcap`` and ``csv`` (or None)."""
+    from factorwind.baselines.flight import BASELINES, TOPIC_PREFIX, check_baseline, run_baseline
+    from factorwind.estimation import estimate
+    from factorwind.estimation.output import write_csv, write_estimates
+    from factorwind.flightlog import TOPICS
+
     if args.sources is None:
         from factorwind.flightlog import topic_summary
 
@@ -216,12 +235,7 @@ def run(args):
         else estimate(flight, method=m, config=config, vehicle=vehicle, calibration=calibration,
                       progress=progress)
         for m in methods]
-    write_estimates(args.output, series, flight, config)
-    if args.csv:
-        write_csv(args.csv, series)
-    if not args.quiet:
-        for s in series:
-            for line in summary_lines(s):
-                print(line, file=sys.stderr)
-        print(f"wrote {args.output}" + (f" and {args.csv}" if args.csv else ""), file=sys.stderr)
-    return 0
+    write_estimates(mcap, series, flight, config)
+    if csv is not None:
+        write_csv(csv, series)
+    return series

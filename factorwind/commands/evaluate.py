@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
+from pathlib import Path
 
 import numpy as np
 
-from factorwind.errors import FactorwindError
+from factorwind.errors import FactorwindError, FlightLogWarning
 
 NAME = "evaluate"
 HELP = "compare wind estimates with the true wind (RMSE, NEES, σ coverage, plot)"
@@ -41,12 +43,20 @@ def power_panel(flight):
 
 
 def evaluate_files(estimate_path, truth_path, skip=2.0):
-    from factorwind.evaluation import metrics
+    """Read both files and compare: (estimate flight, truth flight, clock shift s, metrics per topic).
+
+    Warns (FlightLogWarning) when the truth does not cover the estimate's time span or looks like
+    another flight; a covariance that is not positive definite is an EstimationError.
+    """
+    from factorwind.evaluation import check_covariance, metrics, truth_mismatch
     from factorwind.flightlog import read_flight
 
     est = read_flight(estimate_path, required=())
     if not est.estimates:
         raise FactorwindError(f"{estimate_path}: no /wind/estimate or /wind/smoothed topic")
+    for topic, s in sorted(est.estimates.items()):
+        if s.covariance is not None:
+            check_covariance(s.t, s.covariance, f"{estimate_path}: {topic}")
     truth = read_flight(truth_path, required=("/wind/truth",))
     # both files count time from their own first message: align on absolute log time
     shift = (est.t0_ns - truth.t0_ns) * 1e-9
@@ -54,21 +64,58 @@ def evaluate_files(estimate_path, truth_path, skip=2.0):
     for topic, s in sorted(est.estimates.items()):
         cov = s.covariance if s.covariance is not None else np.full((len(s.t), 3, 3), np.nan)
         results[topic] = metrics(s.t + shift, s.wind, cov, truth.wind_truth.t, truth.wind_truth.wind, skip=skip)
+    first = min(s.t[0] for s in est.estimates.values() if len(s.t)) + shift
+    last = max(s.t[-1] for s in est.estimates.values() if len(s.t)) + shift
+    nees = [m["nees"] for m in results.values() if "nees" in m]
+    reasons = truth_mismatch(est.metadata, truth.metadata, (first, last),
+                             (truth.wind_truth.t[0], truth.wind_truth.t[-1]), max(nees) if nees else None)
+    if reasons:
+        warnings.warn(f"{truth_path}: is this the truth of {estimate_path}'s flight? " + "; ".join(reasons),
+                      FlightLogWarning, stacklevel=2)
     return est, truth, shift, results
+
+
+def estimated_flight(est, truth):
+    """The flight the estimate was made from (its metadata 'source_flight'), when readable; else None."""
+    from factorwind.flightlog import read_flight
+
+    source = est.metadata.get("source_flight")
+    if not source:
+        return None
+    if truth.path is not None and Path(source).resolve() == Path(truth.path).resolve():
+        return truth
+    try:
+        return read_flight(source, required=())
+    except (FactorwindError, OSError):
+        return None
+
+
+def plot_title(est, estimate_path) -> str:
+    """The estimated flight's name (or the estimate file's), for figure titles."""
+    source = est.metadata.get("source_flight")
+    return Path(source).name if source else Path(estimate_path).name
 
 
 def run(args):
     from factorwind.evaluation import format_table
+    from factorwind.outputs import OutputSet
     from factorwind.plots import plot_wind
 
-    est, truth, shift, results = evaluate_files(args.estimate, args.truth, args.skip)
+    with OutputSet() as outs:
+        png = outs.add(args.plot, "--plot") if args.plot else None
+        est, truth, shift, results = evaluate_files(args.estimate, args.truth, args.skip)
+        if png is not None:
+            series = {k: (s.t + shift, s.wind, s.covariance) for k, s in est.estimates.items()}  # None: no band
+            source = estimated_flight(est, truth)
+            power = power_panel(source) if source is not None else None
+            if power is not None:  # onto the truth's clock, like the estimates
+                power = (power[0] + (source.t0_ns - truth.t0_ns) * 1e-9, *power[1:])
+            title = f"{plot_title(est, args.estimate)}: wind estimate against the truth in {Path(args.truth).name}"
+            plot_wind(png, series, truth=(truth.wind_truth.t, truth.wind_truth.wind), power=power, title=title)
     if args.json:
         print(json.dumps(results, indent=2))
     else:
         print(format_table(results))
     if args.plot:
-        series = {k: (s.t + shift, s.wind, s.covariance) for k, s in est.estimates.items()}  # None: no band
-        plot_wind(args.plot, series, truth=(truth.wind_truth.t, truth.wind_truth.wind), power=power_panel(truth),
-                  title=f"{truth.path.name}: wind estimate against truth (bands ±2σ)")
         print(f"wrote {args.plot}", file=sys.stderr)
     return 0

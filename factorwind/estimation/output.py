@@ -12,6 +12,7 @@ import numpy as np
 
 from factorwind import __version__
 from factorwind.errors import FactorwindError
+from factorwind.evaluation import IDENTITY_KEYS
 from factorwind.flightlog import FlightWriter
 
 
@@ -27,6 +28,9 @@ def write_estimates(path, series_list, flight, config=None) -> None:
         "methods": json.dumps([s.method for s in series_list]),
         "summary": json.dumps({s.method: _jsonable(s.summary) for s in series_list}),
     }
+    identity = {k: v for k, v in getattr(flight, "metadata", {}).items() if k in IDENTITY_KEYS}
+    if identity:  # lets 'evaluate' tell when a truth file belongs to another flight
+        meta["source_identity"] = json.dumps(identity)
     if config is not None:
         meta["config"] = json.dumps(asdict(config))
     t0 = int(getattr(flight, "t0_ns", 0))
@@ -69,5 +73,9 @@ def write_csv(path, series_list) -> None:
                     out.writerow([s.topic, f"{s.t[k]:.6f}", *(f"{x:.6g}" for x in s.wind[k]),
                                   *(f"{x:.6g}" for x in sig[k]), *(f"{x:.6g}" for x in s.covariance[k].ravel())])
         os.replace(tmp, path)
+    except OSError as exc:
+        from factorwind.outputs import reason
+
+        raise FactorwindError(f"{path}: cannot write: {reason(exc)}") from None
     finally:
         tmp.unlink(missing_ok=True)
