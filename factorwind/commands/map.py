@@ -125,7 +125,8 @@ def run(args):
     import numpy as np
 
     from factorwind.mapping import build_map, load_samples, write_mcap, write_npz
-    from factorwind.mapping.figures import write_plots
+    from factorwind.mapping.figures import plot_paths, write_plots
+    from factorwind.outputs import OutputSet
     from factorwind.vehicle import resolve_vehicle
 
     config = config_from_args(args)
@@ -136,16 +137,16 @@ def run(args):
         raise FactorwindError(f"{args.output}: the output would overwrite an input")
     show = not args.quiet and sys.stderr.isatty()
     vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
-    samples = load_samples(args.inputs, _pairs(args.flight), vehicle, args.thin, progress=show)
-    wmap = build_map(samples, config, progress=show)
-    write_npz(npz, wmap)
-    try:
-        write_mcap(mcap, wmap)
-        plots = write_plots(args.plot, wmap) if args.plot else []
-    except BaseException:
-        npz.unlink(missing_ok=True)
-        mcap.unlink(missing_ok=True)
-        raise
+    with OutputSet() as outs:  # every output checked before the map is built, renamed together after
+        tmp_npz, tmp_mcap = outs.add(npz, "-o"), outs.add(mcap, "-o")
+        pngs = [outs.add(p, "--plot") for p in plot_paths(args.plot)] if args.plot else []
+        samples = load_samples(args.inputs, _pairs(args.flight), vehicle, args.thin, progress=show)
+        wmap = build_map(samples, config, progress=show)
+        write_npz(tmp_npz, wmap)
+        write_mcap(tmp_mcap, wmap)
+        if pngs:
+            write_plots(pngs, wmap)
+    plots = plot_paths(args.plot) if args.plot else []
     if not args.quiet:
         g, t = wmap.grid, wmap.turbulence
         visited = wmap.samples.sum(axis=0) > 0
