@@ -39,7 +39,24 @@ def power_panel(flight):
     w_dot = rotor_acceleration(flight.esc.t, flight.esc.rotor_speed, causal=False)
     p = aero_power_from_esc(flight.esc.current, flight.esc.rotor_speed, w_dot, v.k_q0, v.k_q1,
                             v.rotor_inertia, v.figure_of_merit)
-    return flight.esc.t, p, [r.name for r in v.rotors]
+    return flight.esc.t, p, rotor_labels(v)
+
+
+def rotor_labels(vehicle) -> list[str]:
+    """One legend label per rotor: its name in the vehicle file and where it sits, e.g. '1u: front right, upper'."""
+    by_name = {r.name: r for r in vehicle.rotors}
+    radius = max((float(np.hypot(*r.position[:2])) for r in vehicle.rotors), default=0.0)
+    labels = []
+    for r in vehicle.rotors:
+        x, y = float(r.position[0]), float(r.position[1])
+        where = [w for w, on in (("front", x > 0.2 * radius), ("rear", x < -0.2 * radius)) if on]
+        where += [w for w, on in (("right", y > 0.2 * radius), ("left", y < -0.2 * radius)) if on]
+        text = " ".join(where) or "centre"
+        partner = by_name.get(r.coaxial_partner) if r.coaxial_partner else None
+        if partner is not None:  # FRD: z grows downwards
+            text += ", upper" if r.position[2] < partner.position[2] else ", lower"
+        labels.append(f"{r.name}: {text}, {'ccw' if r.spin > 0 else 'cw'}")
+    return labels
 
 
 def evaluate_files(estimate_path, truth_path, skip=2.0):
@@ -110,7 +127,9 @@ def run(args):
             power = power_panel(source) if source is not None else None
             if power is not None:  # onto the truth's clock, like the estimates
                 power = (power[0] + (source.t0_ns - truth.t0_ns) * 1e-9, *power[1:])
-            title = f"{plot_title(est, args.estimate)}: wind estimate against the truth in {Path(args.truth).name}"
+            name = plot_title(est, args.estimate)
+            title = f"{name}: wind estimate against " + (
+                "its true wind" if source is truth else f"the true wind in {Path(args.truth).name}")
             plot_wind(png, series, truth=(truth.wind_truth.t, truth.wind_truth.wind), power=power, title=title)
     if args.json:
         print(json.dumps(results, indent=2))
