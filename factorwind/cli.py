@@ -2,8 +2,9 @@
 
 Each verb lives in its own module under :mod:`factorwind.commands` with
 ``NAME``, ``HELP``, ``add_arguments(parser)`` and ``run(args) -> int``; this
-module only collects them, and turns every :class:`FactorwindError` into one
-line on stderr with exit status 2.
+module only collects them, lets positionals follow options, and turns every
+:class:`FactorwindError` into one line on stderr with exit status 2 (as is
+``factorwind`` without a verb, after printing the usage).
 """
 
 from __future__ import annotations
@@ -42,16 +43,41 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _verbs(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
+
+
+def parse(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.Namespace | None:
+    """The verb's arguments, positionals and options in any order (``calibrate A -o x.toml B``); None: no verb.
+
+    argparse cannot intermix positionals and options through subparsers, so the verb's own
+    parser reads everything after the verb's name (a verb with verbs of its own parses as usual).
+    """
+    at = next((i for i, a in enumerate(argv) if not a.startswith("-")), None)
+    verbs = _verbs(parser)
+    if at is None or at > 0 or argv[at] not in verbs:
+        args = parser.parse_args(argv)  # -h, --version, an unknown verb or option: argparse's own answer
+        return args if hasattr(args, "_run") else None
+    verb = verbs[argv[at]]
+    nested = any(isinstance(a, argparse._SubParsersAction) for a in verb._actions)
+    args = verb.parse_args(argv[at + 1:]) if nested else verb.parse_intermixed_args(argv[at + 1:])
+    args.command = argv[at]
+    return args
+
+
 def _warning_line(message, category, filename, lineno, file=None, line=None):
     print(f"factorwind: warning: {message}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if not hasattr(args, "_run"):
-        parser.print_help()
-        return 0
+    args = parse(parser, sys.argv[1:] if argv is None else list(argv))
+    if args is None:  # no verb: nothing was done, which a script should notice
+        parser.print_help(sys.stderr)
+        return EXIT_INPUT_ERROR
     warnings.showwarning = _warning_line
     warnings.simplefilter("always", FlightLogWarning)
     try:

@@ -53,7 +53,12 @@ def _zoom(ax, values) -> None:
         ax.set_ylim(-lim, lim)
 
 
-def plot_wind(path, series: dict, truth=None, power=None, title=None):
+def plot_wind(path, series: dict, truth=None, power=None, title=None) -> None:
+    """Write :func:`wind_figure` to the PNG ``path`` (atomically)."""
+    _save(wind_figure(series, truth=truth, power=power, title=title), path)
+
+
+def wind_figure(series: dict, truth=None, power=None, title=None):
     """Wind per axis with ±2σ bands; with a truth, the error estimate − truth per axis with its ±2σ band.
 
     ``series``: topic → (t (K,), wind (K,3) NED m/s, covariance (K,3,3) (m/s)² or None);
@@ -131,4 +136,4 @@ def plot_wind(path, series: dict, truth=None, power=None, title=None):
         ax.set_xlabel("time [s]")
     fig.legend(handles=handles, loc="outside lower center", ncol=min(6, len(handles)), fontsize=8, frameon=False)
     fig.suptitle(title or "wind estimate (bands: ±2σ)", fontsize=11)
-    _save(fig, path)
+    return fig

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 from factorwind.errors import FactorwindError
+from factorwind.outputs import OutputSet
 
 NAME = "import"
 HELP = "convert a PX4 ULog, Blackbird flight or ROS 2 bag into a flight log (MCAP)"
@@ -104,21 +106,26 @@ def _importer(fmt: str):
 
 def run(args):
     _check_options(args)
-    function = _importer(args.format)
-    if args.format == "px4":
-        report = function(args.input, args.output, args.vehicle, salvage=args.salvage)
-    elif args.format == "blackbird":  # its default vehicle is the bundled blackbird-quad
-        vehicle = {} if args.vehicle is None else {"vehicle": args.vehicle}
-        report = function(args.input, args.output, **vehicle)
-    else:
-        report = function(
-            args.input,
-            args.output,
-            args.vehicle,
-            topics=_topic_map(args.topic),
-            stamp=args.stamp or "header",
-            twist_frame=args.twist_frame or "child",
-        )
+    if Path(args.output).resolve() == Path(args.input).resolve():
+        raise FactorwindError(f"{args.output}: the output would overwrite the input; choose another name")
+    with OutputSet() as outs:  # checked before the input is read, renamed into place once written
+        output = outs.add(args.output, "-o")
+        function = _importer(args.format)
+        if args.format == "px4":
+            report = function(args.input, output, args.vehicle, salvage=args.salvage)
+        elif args.format == "blackbird":  # its default vehicle is the bundled blackbird-quad
+            vehicle = {} if args.vehicle is None else {"vehicle": args.vehicle}
+            report = function(args.input, output, **vehicle)
+        else:
+            report = function(
+                args.input,
+                output,
+                args.vehicle,
+                topics=_topic_map(args.topic),
+                stamp=args.stamp or "header",
+                twist_frame=args.twist_frame or "child",
+            )
+    report.output = Path(args.output)
     print(json.dumps(report.as_dict(), indent=2) if args.json else report.text())
     print(f"wrote {report.output}", file=sys.stderr)
     return 0

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from factorwind.errors import FactorwindError
+from factorwind.outputs import OutputSet
 
 NAME = "simulate"
 HELP = "simulate a flight (the paper's wind-tunnel flights, gusts, a survey) into a flight log"
@@ -59,16 +60,16 @@ def run(args) -> int:
     scenario = get_scenario(args.scenario)
     vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
     out = Path(args.output)
-    if not out.parent.is_dir():
-        raise FactorwindError(f"{out}: cannot write: folder {out.parent} does not exist")
-    result = simulate(
-        scenario,
-        vehicle=vehicle,
-        seed=args.seed,
-        duration=args.duration,
-        progress=not args.quiet and sys.stderr.isatty(),
-    )
-    result.write(out)
+    with OutputSet() as outs:  # checked before the flight is flown
+        tmp = outs.add(out, "-o")
+        result = simulate(
+            scenario,
+            vehicle=vehicle,
+            seed=args.seed,
+            duration=args.duration,
+            progress=not args.quiet and sys.stderr.isatty(),
+        )
+        result.write(tmp)
     if not args.quiet:
         print(
             f"factorwind simulate: wrote {out}: {scenario.name}, {result.vehicle.name}, "

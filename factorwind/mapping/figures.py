@@ -107,11 +107,19 @@ def write_plots(paths, wmap: WindMap, time_bin: int = 0, sources=None) -> list[s
     """Write the horizontal and vertical figures of ``time_bin`` to ``paths`` (two); returns them.
 
     ``paths``: the two PNG paths (e.g. :func:`plot_paths`, or the temporaries standing
-    for them); ``sources``: names of the inputs for the title (default: the map's).
+    for them) or a prefix; ``sources``: names of the inputs for the title (default: the map's).
     """
     if isinstance(paths, str | Path):
         paths = plot_paths(str(paths))
     paths = [str(p) for p in paths]
+    horizontal, vertical = map_figures(wmap, time_bin, sources)
+    _save(horizontal, paths[0])
+    _save(vertical, paths[1])
+    return paths
+
+
+def map_figures(wmap: WindMap, time_bin: int = 0, sources=None):
+    """The (horizontal, vertical) matplotlib figures of ``time_bin`` (see the module doc)."""
     g = wmap.grid
     x, y, z = g.axes
     mean, sig, counts = wmap.mean[time_bin], wmap.sigma[time_bin], wmap.samples[time_bin]
@@ -140,7 +148,7 @@ def write_plots(paths, wmap: WindMap, time_bin: int = 0, sources=None) -> list[s
     _title(fig, f"wind map of {names}{span}", "arrows: mean horizontal wind; colour: its σ")
     _legend_below(fig)
     _key(fig, q, ref)
-    _save(fig, paths[0])
+    horizontal = fig
 
     if g.ndim == 3:
         j = int(np.argmax(counts.sum(axis=(0, 2))))
@@ -169,5 +177,4 @@ def write_plots(paths, wmap: WindMap, time_bin: int = 0, sources=None) -> list[s
                f"(a one-layer map; median σ over visited cells {med:.2f} m/s)")
     _legend_below(fig)
     _key(fig, q, ref)
-    _save(fig, paths[1])
-    return paths
+    return horizontal, fig
