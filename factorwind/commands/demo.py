@@ -23,5 +23,5 @@ def run(args):
     from factorwind.demo import run_demo
 
     run_demo(args.output, flight_path=args.flight, simulate_flight=args.simulate,
-             log=lambda msg: print(msg, file=sys.stderr))
+             log=lambda msg: print(msg, file=sys.stderr), progress=sys.stderr.isatty())
     return 0
