@@ -154,9 +154,11 @@ def map_figures(wmap: WindMap, time_bin: int = 0, sources=None):
         j = int(np.argmax(counts.sum(axis=(0, 2))))
         speed = np.hypot(mean[:, j, :, 0], mean[:, j, :, 2])
         ref = _nice(float(np.nanmax(speed)) if np.isfinite(speed).any() else 1.0)
-        fig, ax = plt.subplots(figsize=(9, 5.2), layout="constrained")
+        w, h = _panel_size(x, -z, height=3.2)
+        fig, ax = plt.subplots(figsize=(max(4.8, w), h), layout="constrained")
         q = _panel(ax, x, -z, mean[:, j, :, 0], -mean[:, j, :, 2], sig[:, j, :, 2], "σ down [m/s]",
                    counts[:, j, :], 0, wmap.prior.prior_sigma, ref=ref)
+        ax.set_aspect("equal")  # arrows point the way the wind blows only on equal scales
         ax.set_xlabel("north [m]")
         ax.set_ylabel("height [m]")
         _title(fig, f"wind map of {names}{span}: vertical slice at east {_metres(y[j])} m",
