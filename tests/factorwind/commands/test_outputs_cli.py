@@ -249,3 +249,24 @@ def test_flights_may_follow_options(flights, tmp_path, capsys):
         main(["calibrate", "-o", str(cal)])
     assert exit_.value.code == 2
     assert "the following arguments are required: flights" in capsys.readouterr().err
+
+
+def test_the_wind_plot_is_titled_and_powered_by_the_estimated_flight(flights, tmp_path, monkeypatch):
+    import factorwind.plots
+
+    seen = {}
+
+    def capture(path, series, truth=None, power=None, title=None):
+        seen.update(title=title, power=power)
+        open(path, "wb").close()
+
+    monkeypatch.setattr(factorwind.plots, "plot_wind", capture)
+    assert main(["evaluate", str(flights / "wind.mcap"), "--truth", str(flights / "other.mcap"),
+                 "--plot", str(tmp_path / "f.png")]) == 0
+    assert seen["title"] == "val.mcap: wind estimate against the true wind in other.mcap"
+    from factorwind.commands.evaluate import power_panel
+    from factorwind.flightlog import read_flight
+
+    own = power_panel(read_flight(flights / "val.mcap", required=()))
+    np.testing.assert_allclose(seen["power"][1], own[1])  # the estimated flight's rotors, not the truth's
+    assert seen["power"][2][:2] == ["1u: front right, upper, ccw", "1l: front right, lower, cw"]
