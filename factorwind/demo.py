@@ -12,11 +12,10 @@
 
 from __future__ import annotations
 
-import threading
-import time
 from pathlib import Path
 
 from factorwind.errors import FactorwindError
+from factorwind.progress import StepBar
 
 SAMPLE = Path(__file__).resolve().parent.parent / "datasets" / "sample-flight.mcap"
 TRAINING = dict(scenario="paper-training", seed=7, duration=180.0)
@@ -30,75 +29,6 @@ STEPS = {
     "evaluate and plot": 4.0,
 }
 """The demo's steps with their rough seconds on a two-core machine: the progress bar's weights (and so its ETA)."""
-
-
-class StepBar:
-    """A progress bar over named steps, moving with the time each step is expected to take.
-
-    The bar exists from the first second; within a step it advances with the clock up to
-    95 % of the step's weight, so tqdm's rate (weight per second) gives an ETA throughout.
-    ``enabled`` False: no bar, ``log`` lines only; ``file``: where the bar goes (default stderr).
-    """
-
-    def __init__(self, steps: dict[str, float], enabled: bool, log=print, file=None):
-        self.steps, self.log, self.bar = steps, log, None
-        self._done, self._current, self._started = 0.0, None, time.monotonic()
-        self._t0 = self._started
-        self._lock, self._stop = threading.Lock(), threading.Event()
-        if enabled:
-            import shutil
-
-            from tqdm import tqdm
-
-            # a terminal that reports no size (some ptys) would get an empty bar: 80 columns then
-            self.bar = tqdm(total=sum(steps.values()), desc="demo", leave=False, mininterval=0.2, file=file,
-                            ncols=shutil.get_terminal_size().columns, nrows=shutil.get_terminal_size().lines,
-                            bar_format="{desc}|{bar}| {elapsed} elapsed")
-            self._thread = threading.Thread(target=self._tick, daemon=True)
-            self._thread.start()
-
-    def step(self, name: str, message: str | None = None) -> None:
-        """Start step ``name`` (a key of ``steps``), finishing the one before."""
-        with self._lock:
-            if self._current is not None:
-                self._done += self.steps[self._current]
-            self._current, self._started = name, time.monotonic()
-            if self.bar is not None:
-                self._move()
-        if message:
-            self.say(message)
-
-    def say(self, message: str) -> None:
-        """A log line that does not break the bar."""
-        if self.bar is not None:
-            self.bar.write(message, file=self.bar.fp)
-        else:
-            self.log(message)
-
-    def close(self) -> None:
-        self._stop.set()
-        if self.bar is not None:
-            self._thread.join()
-            self.bar.close()
-
-    def _move(self) -> None:
-        names, total = list(self.steps), sum(self.steps.values())
-        weight = self.steps.get(self._current, 0.0)
-        n = self._done + min(time.monotonic() - self._started, 0.95 * weight)
-        elapsed = time.monotonic() - self._t0
-        # the weights' seconds, scaled by how fast the finished steps went on this machine
-        pace = elapsed / n if self._done > 0 and n > 0 else 1.0
-        eta = max(0.0, (total - n) * pace)
-        step = f"step {names.index(self._current) + 1}/{len(names)} {self._current}" if self._current else ""
-        self.bar.n = n
-        self.bar.set_description_str(f"demo {100 * n / total:3.0f}% {step}, ~{int(eta) // 60}:{int(eta) % 60:02d} "
-                                     "left ", refresh=False)
-        self.bar.refresh()
-
-    def _tick(self) -> None:
-        while not self._stop.wait(0.5):
-            with self._lock:
-                self._move()
 
 
 def run_demo(out_dir, *, flight_path=None, simulate_flight=False, log=print, progress: bool = False) -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 NAME = "calibrate"
@@ -27,21 +28,52 @@ def add_arguments(p):
     p.add_argument("--quiet", action="store_true", help="no fit report")
 
 
-def run(args):
-    from factorwind.calibration import calibrate
-    from factorwind.flightlog import read_flight
-    from factorwind.outputs import OutputSet
-    from factorwind.vehicle import resolve_vehicle
+def _megabytes(path) -> float:
+    try:
+        return os.path.getsize(path) / 1e6
+    except OSError:
+        return 0.0
 
-    required = ("/imu", "/pose") if args.still_air else ("/imu", "/pose", "/wind/truth")
+
+def _reading(k: int, flights: list[str]) -> str:
+    """The step reading flight ``k`` (its number too, so that a flight given twice is two steps)."""
+    return f"read {k + 1}/{len(flights)} {os.path.basename(flights[k])}"
+
+
+def run(args):
+    from factorwind.outputs import OutputSet
+    from factorwind.progress import StepBar
+
     with OutputSet() as outs:  # checked before the fit, renamed into place after it
         toml = outs.add(args.output, "-o")
-        flights = [read_flight(f, required=required) for f in args.flights]
-        vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
-        cal, report = calibrate(flights, vehicle, still_air=args.still_air, rbf_centres=args.rbf_centres,
-                                fit_thrust=args.fit_thrust)
+        # rough seconds per step: imports, then reading and fitting grow with the logs' size
+        size = sum(_megabytes(f) for f in args.flights)
+        steps = {"start": 3.0, **{_reading(k, args.flights): 0.3 + _megabytes(f) / 5 for k, f in
+                                  enumerate(args.flights)}, "fit": 2.0 + size / 5}
+        bar = StepBar(steps, not args.quiet and sys.stderr.isatty(), name="calibrate")
+        try:
+            bar.step("start")
+            cal, report = _fit(args, bar)
+        finally:
+            bar.close()
         cal.write(toml)
     if not args.quiet:
         print(report.format())
         print(f"wrote {args.output}", file=sys.stderr)
     return 0
+
+
+def _fit(args, bar):
+    from factorwind.calibration import calibrate
+    from factorwind.flightlog import read_flight
+    from factorwind.vehicle import resolve_vehicle
+
+    required = ("/imu", "/pose") if args.still_air else ("/imu", "/pose", "/wind/truth")
+    flights = []
+    for k, f in enumerate(args.flights):
+        bar.step(_reading(k, args.flights))
+        flights.append(read_flight(f, required=required))
+    vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
+    bar.step("fit")
+    return calibrate(flights, vehicle, still_air=args.still_air, rbf_centres=args.rbf_centres,
+                     fit_thrust=args.fit_thrust)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -176,6 +177,23 @@ def summary_lines(series) -> list[str]:
 
 
 def run(args):
+    from factorwind.progress import StepBar
+
+    # from the first second: imports and reading take a while before the estimator's own bar
+    try:
+        size = os.path.getsize(args.flight) / 1e6
+    except OSError:
+        size = 0.0
+    bar = StepBar({"start": 3.0, "read the flight": 0.5 + size / 5}, not args.quiet and sys.stderr.isatty(),
+                  name="estimate")
+    bar.step("start")
+    try:
+        return _run(args, bar)
+    finally:
+        bar.close()
+
+
+def _run(args, bar):
     from factorwind.baselines.flight import BASELINES
     from factorwind.estimation import METHODS
 
@@ -190,7 +208,7 @@ def run(args):
     with OutputSet() as outs:  # checked now, before the estimation; renamed together at the end
         mcap = outs.add(args.output, "-o")
         csv = outs.add(args.csv, "--csv") if args.csv else None
-        series = _estimate_and_write(args, methods, mcap, csv)
+        series = _estimate_and_write(args, methods, mcap, csv, bar)
     if not args.quiet:
         for s in series:
             for line in summary_lines(s):
@@ -199,7 +217,7 @@ def run(args):
     return 0
 
 
-def _estimate_and_write(args, methods, mcap, csv) -> list:
+def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
     """Run every method and write the estimates to the temporaries ``mcap`` and ``csv`` (or None)."""
     from factorwind.baselines.flight import BASELINES, TOPIC_PREFIX, check_baseline, run_baseline
     from factorwind.estimation import estimate
@@ -215,6 +233,7 @@ def _estimate_and_write(args, methods, mcap, csv) -> list:
             print(f"{args.flight}: no /esc topic: power-based estimation unavailable, drag only", file=sys.stderr)
     sources = [s.strip() for s in args.sources.split(",")]
     required = ["/pose"] + (["/esc"] if "power" in sources else []) + (["/imu"] if "drag" in sources else [])
+    bar.step("read the flight")
     flight, vehicle = load(args, tuple(dict.fromkeys(required)))
     calibration = None
     if args.calibration:
@@ -230,6 +249,7 @@ def _estimate_and_write(args, methods, mcap, csv) -> list:
         raise FactorwindError(f"--method {','.join(baselines)}: flight-log format v1 has no topic "
                               f"{', '.join(unwritable)} to write the baseline to")
     progress = not args.quiet and sys.stderr.isatty()
+    bar.close()  # the estimator's bar takes over
     series = [
         run_baseline(flight, m, vehicle=vehicle, calibration=calibration) if m in BASELINES
         else estimate(flight, method=m, config=config, vehicle=vehicle, calibration=calibration,
