@@ -80,7 +80,7 @@ def truth_mismatch(estimate_meta: dict, truth_meta: dict, span: tuple[float, flo
     if length > 0 and covered < COVERAGE_MIN * length:
         reasons.append(f"it covers {covered:.1f} s of the estimate's {length:.1f} s "
                        f"(estimate {span[0]:.1f} to {span[1]:.1f} s, truth {truth_span[0]:.1f} to "
-                       f"{truth_span[1]:.1f} s on the estimate's clock)")
+                       f"{truth_span[1]:.1f} s on the truth's clock)")
     if nees is not None and nees > NEES_HUGE and reasons:
         reasons.append(f"NEES {nees:.0f} (3 ideal) agrees")
     elif nees is not None and nees > NEES_HUGE:
