@@ -63,7 +63,10 @@ def parse(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.Namespac
         return args if hasattr(args, "_run") else None
     verb = verbs[argv[at]]
     nested = any(isinstance(a, argparse._SubParsersAction) for a in verb._actions)
-    args = verb.parse_args(argv[at + 1:]) if nested else verb.parse_intermixed_args(argv[at + 1:])
+    try:
+        args = verb.parse_args(argv[at + 1:]) if nested else verb.parse_intermixed_args(argv[at + 1:])
+    except TypeError:  # a feature intermixed parsing lacks (argparse.REMAINDER, ...): the usual order then
+        args = verb.parse_args(argv[at + 1:])
     args.command = argv[at]
     return args
 
