@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 NAME = "calibrate"
@@ -36,7 +37,44 @@ def add_arguments(p):
     p.add_argument("--quiet", action="store_true", help="no fit report")
 
 
+def _megabytes(path) -> float:
+    try:
+        return os.path.getsize(path) / 1e6
+    except OSError:
+        return 0.0
+
+
+def _reading(k: int, flights: list[str]) -> str:
+    """The step reading flight ``k`` (its number too, so that a flight given twice is two steps)."""
+    return f"read {k + 1}/{len(flights)} {os.path.basename(flights[k])}"
+
+
 def run(args):
+    from factorwind.outputs import OutputSet
+    from factorwind.progress import StepBar
+
+    with OutputSet() as outs:  # checked before the fit, renamed into place after it
+        toml = outs.add(args.output, "-o")
+        # rough seconds per step: imports, then reading and fitting grow with the logs' size
+        size = sum(_megabytes(f) for f in args.flights)
+        steps = {"start": 3.0, **{_reading(k, args.flights): 0.3 + _megabytes(f) / 5 for k, f in
+                                  enumerate(args.flights)}, "fit": 2.0 + size / 5}
+        bar = StepBar(steps, not args.quiet and sys.stderr.isatty(), name="calibrate")
+        try:
+            bar.step("start")
+            cal, report, lines = _fit(args, bar)
+        finally:
+            bar.close()
+        cal.write(toml)
+    if not args.quiet:
+        for line in lines:
+            print(line, file=sys.stderr)
+        print(report.format())
+        print(f"wrote {args.output}", file=sys.stderr)
+    return 0
+
+
+def _fit(args, bar):
     from factorwind.calibration import calibrate
     from factorwind.errors import CalibrationError
     from factorwind.flightlog import read_flight
@@ -48,7 +86,10 @@ def run(args):
         raise SourceError("--sources: calibrate always fits the drag: expected drag or power,drag, "
                           f"got {args.sources!r}")
     required = ("/pose",) if args.still_air else ("/pose", "/wind/truth")
-    flights = [read_flight(f, required=required) for f in args.flights]
+    flights = []
+    for k, f in enumerate(args.flights):
+        bar.step(_reading(k, args.flights))
+        flights.append(read_flight(f, required=required))
     vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
     for flight in flights if vehicle is not None else ():  # replaces every attachment (invalid ones: a warning)
         flight.use_vehicle(vehicle)
@@ -64,12 +105,7 @@ def run(args):
     fit_sources = ("power", "drag") if all("power" in c.sources for _, c in chosen) else ("drag",)
     if fit_sources == ("drag",) and any("power" in c.sources for _, c in chosen):
         lines.append("  note: power model not fitted: not every flight has a usable /esc current")
+    bar.step("fit")
     cal, report = calibrate([u for u, _ in chosen], vehicle, still_air=args.still_air, rbf_centres=args.rbf_centres,
                             fit_thrust=args.fit_thrust, sources=fit_sources)
-    cal.write(args.output)
-    if not args.quiet:
-        for line in lines:
-            print(line, file=sys.stderr)
-        print(report.format())
-        print(f"wrote {args.output}", file=sys.stderr)
-    return 0
+    return cal, report, lines

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
 from factorwind.errors import FactorwindError, VehicleError
+from factorwind.outputs import OutputSet
 
 NAME = "estimate"
 HELP = "estimate the wind (with covariance) from a flight log"
@@ -195,23 +197,57 @@ def require_vehicle(vehicle, calibration, config, methods, sources_given=True) -
 
 
 def run(args):
-    from factorwind.baselines.flight import BASELINES, TOPIC_PREFIX, check_baseline, run_baseline
-    from factorwind.estimation import METHODS, estimate
-    from factorwind.estimation.output import write_csv, write_estimates
+    from factorwind.progress import StepBar
+
+    # from the first second: imports and reading take a while before the estimator's own bar
+    try:
+        size = os.path.getsize(args.flight) / 1e6
+    except OSError:
+        size = 0.0
+    bar = StepBar({"start": 3.0, "read the flight": 0.5 + size / 5}, not args.quiet and sys.stderr.isatty(),
+                  log=lambda line: print(line, file=sys.stderr), name="estimate")
+    bar.step("start")
+    try:
+        return _run(args, bar)
+    finally:
+        bar.close()
+
+
+def _run(args, bar):
+    from factorwind.baselines.flight import BASELINES
+    from factorwind.estimation import METHODS
     from factorwind.estimation.summary import report_lines
-    from factorwind.flightlog import TOPICS
 
     methods = [m.strip() for m in args.method.split(",") if m.strip()]
     bad = [m for m in methods if m not in METHODS + BASELINES]
     if bad or not methods:
         raise FactorwindError(
             f"--method: expected some of {list(METHODS + BASELINES)}, got {args.method!r}")
-    if Path(args.output).resolve() == Path(args.flight).resolve():
-        raise FactorwindError(f"{args.output}: the output would overwrite the input flight")
+    for option, path in (("-o", args.output), ("--csv", args.csv)):
+        if path and Path(path).resolve() == Path(args.flight).resolve():
+            raise FactorwindError(f"{path} ({option}): the output would overwrite the input flight")
+    with OutputSet() as outs:  # checked now, before the estimation; renamed together at the end
+        mcap = outs.add(args.output, "-o")
+        csv = outs.add(args.csv, "--csv") if args.csv else None
+        series = _estimate_and_write(args, methods, mcap, csv, bar)
+    if not args.quiet:
+        for s in series:
+            for line in report_lines(s.summary):
+                print(line, file=sys.stderr)
+        print(f"wrote {args.output}" + (f" and {args.csv}" if args.csv else ""), file=sys.stderr)
+    return 0
+
+
+def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
+    """Run every method and write the estimates to the temporaries ``mcap`` and ``csv`` (or None)."""
+    from factorwind.baselines.flight import BASELINES, TOPIC_PREFIX, check_baseline, run_baseline
+    from factorwind.estimation import METHODS, estimate
+    from factorwind.estimation.output import write_csv, write_estimates
+    from factorwind.flightlog import TOPICS
     from factorwind.sources import check_samples_used, parse_sources, select_sources
 
     sources_given = args.sources is not None
-
+    bar.step("read the flight")
     flight, vehicle = load(args, ("/pose",))
     flight, choice = select_sources(flight, vehicle, sources=parse_sources(args.sources),
                                     force_source=args.force_source, where=args.flight)
@@ -232,8 +268,9 @@ def run(args):
                               f"{', '.join(unwritable)} to write the baseline to")
     if not args.quiet:  # after every option is checked, so that a bad option stays a one-line error
         for line in choice.lines():
-            print(line, file=sys.stderr)
+            bar.say(line)  # above the bar, or to stderr without one
     progress = not args.quiet and sys.stderr.isatty()
+    bar.close()  # the estimator's bar takes over
     series = [
         run_baseline(flight, m, vehicle=vehicle, calibration=calibration) if m in BASELINES
         else estimate(flight, method=m, config=config, vehicle=vehicle, calibration=calibration,
@@ -242,12 +279,7 @@ def run(args):
     for s in series:
         if s.method in METHODS:  # an estimate that used none of a source it was asked for is not a result
             check_samples_used(s, choice, flight, args.flight)
-    write_estimates(args.output, series, flight, config)
-    if args.csv:
-        write_csv(args.csv, series)
-    if not args.quiet:
-        for s in series:
-            for line in report_lines(s.summary):
-                print(line, file=sys.stderr)
-        print(f"wrote {args.output}" + (f" and {args.csv}" if args.csv else ""), file=sys.stderr)
-    return 0
+    write_estimates(mcap, series, flight, config)
+    if csv is not None:
+        write_csv(csv, series)
+    return series

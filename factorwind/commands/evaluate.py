@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -45,16 +46,41 @@ def power_panel(flight):
     w_dot = rotor_acceleration(flight.esc.t, flight.esc.rotor_speed, causal=False)
     p = aero_power_from_esc(flight.esc.current, flight.esc.rotor_speed, w_dot, v.k_q0, v.k_q1,
                             v.rotor_inertia, v.figure_of_merit)
-    return flight.esc.t, p, [r.name for r in v.rotors]
+    return flight.esc.t, p, rotor_labels(v)
+
+
+def rotor_labels(vehicle) -> list[str]:
+    """One legend label per rotor: its name in the vehicle file and where it sits, e.g. '1u: front right, upper'."""
+    by_name = {r.name: r for r in vehicle.rotors}
+    radius = max((float(np.hypot(*r.position[:2])) for r in vehicle.rotors), default=0.0)
+    labels = []
+    for r in vehicle.rotors:
+        x, y = float(r.position[0]), float(r.position[1])
+        where = [w for w, on in (("front", x > 0.2 * radius), ("rear", x < -0.2 * radius)) if on]
+        where += [w for w, on in (("right", y > 0.2 * radius), ("left", y < -0.2 * radius)) if on]
+        text = " ".join(where) or "centre"
+        partner = by_name.get(r.coaxial_partner) if r.coaxial_partner else None
+        if partner is not None:  # FRD: z grows downwards
+            text += ", upper" if r.position[2] < partner.position[2] else ", lower"
+        labels.append(f"{r.name}: {text}, {'ccw' if r.spin > 0 else 'cw'}")
+    return labels
 
 
 def evaluate_files(estimate_path, truth_path, skip=2.0):
-    from factorwind.evaluation import metrics
+    """Read both files and compare: (estimate flight, truth flight, clock shift s, metrics per topic).
+
+    Warns (FlightLogWarning) when the truth does not cover the estimate's time span or looks like
+    another flight; a covariance that is not positive definite is an EstimationError.
+    """
+    from factorwind.evaluation import check_covariance, metrics, truth_mismatch
     from factorwind.flightlog import read_flight
 
     est = read_flight(estimate_path, required=())
     if not est.estimates:
         raise FactorwindError(f"{estimate_path}: no /wind/estimate or /wind/smoothed topic")
+    for topic, s in sorted(est.estimates.items()):
+        if s.covariance is not None:
+            check_covariance(s.t, s.covariance, f"{estimate_path}: {topic}")
     truth = read_flight(truth_path, required=("/wind/truth",))
     # both files count time from their own first message: align on absolute log time
     shift = (est.t0_ns - truth.t0_ns) * 1e-9
@@ -62,21 +88,60 @@ def evaluate_files(estimate_path, truth_path, skip=2.0):
     for topic, s in sorted(est.estimates.items()):
         cov = s.covariance if s.covariance is not None else np.full((len(s.t), 3, 3), np.nan)
         results[topic] = metrics(s.t + shift, s.wind, cov, truth.wind_truth.t, truth.wind_truth.wind, skip=skip)
+    first = min(s.t[0] for s in est.estimates.values() if len(s.t)) + shift
+    last = max(s.t[-1] for s in est.estimates.values() if len(s.t)) + shift
+    nees = [m["nees"] for m in results.values() if "nees" in m]
+    reasons = truth_mismatch(est.metadata, truth.metadata, (first, last),
+                             (truth.wind_truth.t[0], truth.wind_truth.t[-1]), max(nees) if nees else None)
+    if reasons:
+        warnings.warn(f"{truth_path}: is this the truth of {estimate_path}'s flight? " + "; ".join(reasons),
+                      FlightLogWarning, stacklevel=2)
     return est, truth, shift, results
+
+
+def estimated_flight(est, truth):
+    """The flight the estimate was made from (its metadata 'source_flight'), when readable; else None."""
+    from factorwind.flightlog import read_flight
+
+    source = est.metadata.get("source_flight")
+    if not source:
+        return None
+    if truth.path is not None and Path(source).resolve() == Path(truth.path).resolve():
+        return truth
+    try:
+        return read_flight(source, required=())
+    except (FactorwindError, OSError):
+        return None
+
+
+def plot_title(est, estimate_path) -> str:
+    """The estimated flight's name (or the estimate file's), for figure titles."""
+    source = est.metadata.get("source_flight")
+    return Path(source).name if source else Path(estimate_path).name
 
 
 def run(args):
     from factorwind.evaluation import format_table
+    from factorwind.outputs import OutputSet
     from factorwind.plots import plot_wind
 
-    est, truth, shift, results = evaluate_files(args.estimate, args.truth, args.skip)
+    with OutputSet() as outs:
+        png = outs.add(args.plot, "--plot") if args.plot else None
+        est, truth, shift, results = evaluate_files(args.estimate, args.truth, args.skip)
+        if png is not None:
+            series = {k: (s.t + shift, s.wind, s.covariance) for k, s in est.estimates.items()}  # None: no band
+            source = estimated_flight(est, truth)
+            power = power_panel(source) if source is not None else None
+            if power is not None:  # onto the truth's clock, like the estimates
+                power = (power[0] + (source.t0_ns - truth.t0_ns) * 1e-9, *power[1:])
+            name = plot_title(est, args.estimate)
+            title = f"{name}: wind estimate against " + (
+                "its true wind" if source is truth else f"the true wind in {Path(args.truth).name}")
+            plot_wind(png, series, truth=(truth.wind_truth.t, truth.wind_truth.wind), power=power, title=title)
     if args.json:
         print(json.dumps(results, indent=2))
     else:
         print(format_table(results))
     if args.plot:
-        series = {k: (s.t + shift, s.wind, s.covariance) for k, s in est.estimates.items()}  # None: no band
-        plot_wind(args.plot, series, truth=(truth.wind_truth.t, truth.wind_truth.wind), power=power_panel(truth),
-                  title=f"{truth.path.name}: wind estimate against truth (bands ±2σ)")
         print(f"wrote {args.plot}", file=sys.stderr)
     return 0

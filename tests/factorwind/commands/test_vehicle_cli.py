@@ -144,10 +144,10 @@ def test_calibrate_evaluate_and_map_with_an_invalid_attachment(flights, tmp_path
     assert "replaces it" in capsys.readouterr().err and cal.exists()
     est = tmp_path / "w.mcap"
     assert main(["estimate", str(flights / "good.mcap"), "--method", "smooth", "-o", str(est), "--quiet"]) == 0
-    # evaluate needs no vehicle: the truth's invalid attachment costs only the plot's power panel
+    # evaluate needs no vehicle of the truth's (the plot's power panel comes from the estimated flight)
     assert main(["evaluate", str(est), "--truth", broken, "--plot", str(tmp_path / "fig.png")]) == 0
-    err = capsys.readouterr().err
-    assert "without its power panel" in err and (tmp_path / "fig.png").exists()
+    capsys.readouterr()
+    assert (tmp_path / "fig.png").exists()
     assert main(["map", broken, "-o", str(tmp_path / "m"), "--vehicle", "tomic2016-hexa"]) == 0
     assert "replaces it" in capsys.readouterr().err
 
