@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 from factorwind import __version__
@@ -34,6 +35,7 @@ def fuse(out: Path, results: list[dict], options: dict[str, object], quiet: bool
     if old is not None and old.get("key") == key and npz.is_file() and mcap.is_file():
         return {**old, "status": "skipped"}
     record.unlink(missing_ok=True)
+    start = time.perf_counter()
     prefix = partial_path(out / MAP_PREFIX)
     argv = ["map", *(r["result"] for r in results), "-o", str(prefix), "--quiet"]
     for r in results:
@@ -50,6 +52,6 @@ def fuse(out: Path, results: list[dict], options: dict[str, object], quiet: bool
         tmp_npz.unlink(missing_ok=True)
         tmp_mcap.unlink(missing_ok=True)
     entry = {"key": key, "npz": str(npz), "mcap": str(mcap), "flights": [r["name"] for r in results],
-             "options": options, "factorwind": __version__}
+             "options": options, "factorwind": __version__, "wall_seconds": round(time.perf_counter() - start, 3)}
     write_json(record, entry)
     return {**entry, "status": "done"}

@@ -14,7 +14,9 @@ from __future__ import annotations
 import importlib.util
 import logging
 import os
+import signal
 import sys
+import threading
 import time
 import uuid
 from contextlib import contextmanager
@@ -24,7 +26,14 @@ from pathlib import Path
 
 from factorwind import __version__
 from factorwind.campaign.hashing import settings_digest
-from factorwind.campaign.layout import REPORT, flight_name, prepare_output, remove_partials, write_json
+from factorwind.campaign.layout import (
+    REPORT,
+    flight_name,
+    prepare_output,
+    record_path,
+    remove_partials,
+    write_json,
+)
 from factorwind.campaign.worker import FlightTask, estimate_flight
 from factorwind.errors import FactorwindError
 
@@ -98,7 +107,8 @@ def _client(campaign: Campaign):
     dashboard = ":0" if importlib.util.find_spec("bokeh") else None
     cluster = distributed.LocalCluster(
         n_workers=campaign.workers, threads_per_worker=1, processes=True, dashboard_address=dashboard,
-        memory_limit=campaign.memory_limit or "auto", silence_logs=logging.ERROR)
+        memory_limit=campaign.memory_limit or "auto", silence_logs=logging.ERROR,
+        preload=["factorwind.campaign.preload"])
     with cluster, distributed.Client(cluster) as client:
         yield client
 
@@ -160,25 +170,68 @@ def run_campaign(campaign: Campaign) -> dict:
                    for t in tasks}
         bar = tqdm(total=len(tasks), unit="flight", disable=not campaign.progress, file=sys.stderr)
         try:
-            for future in _dask().as_completed(futures):
-                task = futures[future]
-                try:
-                    records[task.name] = future.result()
-                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: this flight fails, the rest go on
-                    records[task.name] = _failure(task, exc)
-                future.release()
-                bar.update(1)
-                bar.set_postfix(failed=sum(r["status"] == "failed" for r in records.values()), refresh=False)
-                _report(campaign, records, tasks, cluster, started, None)
+            with _interrupt_flag() as stop:
+                for future in _completed(futures, stop):
+                    task = futures[future]
+                    try:
+                        records[task.name] = future.result()
+                    except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: this flight fails, the rest go on
+                        records[task.name] = _failure(task, exc)
+                    future.release()
+                    bar.update(1)
+                    bar.set_postfix(failed=sum(r["status"] == "failed" for r in records.values()), refresh=False)
+                    _report(campaign, records, tasks, cluster, started, None)
         except KeyboardInterrupt:
             client.cancel(list(futures))
             for t in tasks:
                 records.setdefault(t.name, {"name": t.name, "flight": t.flight, "status": "interrupted"})
             _report(campaign, records, tasks, cluster, started, None)
+            if not campaign.quiet:
+                done = sum(record_path(campaign.out, t.name).is_file() for t in tasks)
+                print(f"campaign: stopping; {done} finished flight(s) stay in {campaign.out / 'flights'}, "
+                      "the same command finishes the rest", file=sys.stderr)
             raise
         finally:
             bar.close()
     return _finish(campaign, records, tasks, cluster, started)
+
+
+@contextmanager
+def _interrupt_flag():
+    """Ctrl-C sets an event instead of raising inside Dask's client calls (which can then hang on close).
+
+    The loop over results checks the event and stops cleanly; a second
+    Ctrl-C raises at once.  Outside the main thread, signals stay as they are.
+    """
+    stop = threading.Event()
+
+    def handler(signum, frame):
+        stop.set()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    try:
+        old = signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread
+        yield stop
+        return
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _completed(futures, stop: threading.Event, poll: float = 0.2):
+    """The futures as they finish; raises KeyboardInterrupt once ``stop`` is set."""
+    pending = _dask().as_completed(futures)
+    while not pending.is_empty():
+        if stop.is_set():
+            raise KeyboardInterrupt
+        ready = pending.next_batch(block=False)
+        if not ready:
+            time.sleep(poll)
+        yield from ready
+    if stop.is_set():
+        raise KeyboardInterrupt
 
 
 def _namespace(options: dict[str, object]):
