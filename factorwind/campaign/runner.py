@@ -149,6 +149,7 @@ def run_campaign(campaign: Campaign) -> dict:
     from tqdm import tqdm
 
     started = time.perf_counter()
+    _dask()  # without Dask, say so before anything else
     tasks = plan_tasks(campaign)
     if campaign.map_options is not None:
         from factorwind.commands.map import config_from_args

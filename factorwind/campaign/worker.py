@@ -9,6 +9,7 @@ estimate runs through the CLI layer, exactly as ``factorwind estimate FLIGHT
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import socket
@@ -48,7 +49,7 @@ def _parser():
     return build_parser()
 
 
-def parse_verb(argv: list[str]):
+def parse_verb(argv: list[str]) -> argparse.Namespace:
     """The namespace ``factorwind ARGV`` would run (its verb's ``run`` is ``args._run``)."""
     return _parser().parse_args(argv)
 

@@ -43,15 +43,24 @@ def _status(report: dict) -> dict[str, str]:
     return {r["name"]: r["status"] for r in report["flights"]}
 
 
-def test_without_dask_one_line_names_the_extra(tmp_path, campaign_flights, monkeypatch, capsys):
+@pytest.fixture
+def dummy_flight(tmp_path) -> Path:
+    """A file that exists (the checks before any flight runs look no further)."""
+    path = tmp_path / "north.mcap"
+    path.write_bytes(b"")
+    return path
+
+
+def test_without_dask_one_line_names_the_extra(tmp_path, dummy_flight, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed now raises ImportError
-    rc = main(["campaign", str(campaign_flights["north"]), "-o", str(tmp_path / "out"), "--quiet"])
+    rc = main(["campaign", str(dummy_flight), "-o", str(tmp_path / "out"), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and 'pip install "factorwind[campaign]"' in err
+    assert not (tmp_path / "out").exists()
 
 
-def test_bad_input_is_refused_before_any_flight_runs(tmp_path, campaign_flights, capsys):
-    north = str(campaign_flights["north"])
+def test_bad_input_is_refused_before_any_flight_runs(tmp_path, dummy_flight, capsys):
+    north = str(dummy_flight)
     twin = tmp_path / "other" / "north.mcap"
     twin.parent.mkdir()
     twin.write_bytes(b"")

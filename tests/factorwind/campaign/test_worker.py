@@ -95,6 +95,7 @@ def test_missing_flight_fails_with_its_path(tmp_path, flight):
     assert rec["status"] == "failed" and "gone.mcap: cannot read" in rec["error"]
 
 
+@pytest.mark.slow
 def test_task_result_equals_the_estimate_verb(tmp_path, campaign_flights):
     """In-process, no Dask: the task runs `factorwind estimate`; same estimates, bit for bit."""
     out = tmp_path / "out"
