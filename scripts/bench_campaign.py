@@ -13,7 +13,8 @@ simulation is not timed), then
   of ``--workers`` processes (the time includes starting the cluster and
   the workers' imports),
 
-and prints both wall times, the speed-up, the peak memory of the serial
+and prints both wall times, the speed-up, the CPU seconds of the estimates
+in both (a figure that does not depend on what else the machine runs), the peak memory of the serial
 process and of every worker, and whether the estimates and the map are
 identical (largest difference; bit for bit is 0).  ``--json FILE`` also
 writes the figures.
@@ -53,18 +54,18 @@ def _flights(work: Path, n: int, duration: float, scenario: str) -> list[Path]:
     return paths
 
 
-def _serial(flights: list[Path], out: Path) -> tuple[float, float, list[Path]]:
-    """(estimate seconds, map seconds, results) of the verbs one after another."""
+def _serial(flights: list[Path], out: Path) -> tuple[float, float, float, list[Path]]:
+    """(estimate wall s, estimate CPU s, map wall s, results) of the verbs one after another."""
     (out / "flights").mkdir(parents=True, exist_ok=True)
     results = [result_path(out, f.stem) for f in flights]
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for flight, result in zip(flights, results, strict=True):
         if main(["estimate", str(flight), "--method", "smooth", "-o", str(result), "--quiet"]):
             raise SystemExit(f"estimate failed on {flight}")
-    mid = time.perf_counter()
+    mid, cpu = time.perf_counter(), time.process_time() - cpu
     if main(["map", *map(str, results), "-o", str(out / "map"), "--quiet"]):
         raise SystemExit("map failed")
-    return mid - start, time.perf_counter() - mid, results
+    return mid - start, cpu, time.perf_counter() - mid, results
 
 
 def _largest_difference(a: Path, b: Path) -> float:
@@ -108,7 +109,7 @@ def main_bench(argv: list[str] | None = None) -> int:
             if folder.exists():
                 for f in sorted(folder.rglob("*"), reverse=True):
                     f.unlink() if f.is_file() else f.rmdir()
-        est_s, map_s, serial_results = _serial(flights, serial_out)
+        est_s, est_cpu, map_s, serial_results = _serial(flights, serial_out)
         serial_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         start = time.perf_counter()
         rc = main(["campaign", *map(str, flights), "-o", str(campaign_out), "--workers", str(args.workers),
@@ -126,11 +127,13 @@ def main_bench(argv: list[str] | None = None) -> int:
         map_campaign_s = report["map"]["wall_seconds"]
         serial_s = est_s + map_s
         flown = sum(r["flight_seconds"] or 0.0 for r in report["flights"])
+        worker_cpu = sum(r["cpu_seconds"] for r in report["flights"])
         figures = {
             "command": command, "flights": args.flights, "duration_s": args.duration, "workers": args.workers,
             "flight_seconds_total": flown, "serial_estimate_s": est_s, "serial_map_s": map_s, "serial_s": serial_s,
             "campaign_s": campaign_s, "campaign_map_s": map_campaign_s,
             "speedup": serial_s / campaign_s, "speedup_estimates": est_s / (campaign_s - map_campaign_s),
+            "serial_estimate_cpu_s": est_cpu, "worker_estimate_cpu_s": worker_cpu,
             "serial_peak_rss_mib": serial_rss, "worker_peak_rss_mib": peaks,
             "largest_estimate_difference": est_diff, "largest_map_difference": map_diff,
         }
@@ -139,6 +142,8 @@ def main_bench(argv: list[str] | None = None) -> int:
     print(f"serial:   {serial_s:7.1f} s (estimates {est_s:.1f} s, map {map_s:.1f} s), peak {serial_rss:.0f} MiB")
     print(f"campaign: {campaign_s:7.1f} s on {args.workers} workers (map {map_campaign_s:.1f} s, cluster start "
           f"included); speed-up {figures['speedup']:.2f}x (estimates alone {figures['speedup_estimates']:.2f}x)")
+    print(f"CPU of the estimates: serial {est_cpu:.1f} s, summed over the workers {worker_cpu:.1f} s "
+          "(the campaign's own cost per flight; wall times depend on what else the machine runs)")
     for worker, peak in sorted(peaks.items()):
         print(f"  worker {worker}: peak {peak:.0f} MiB")
     same = est_diff <= 1e-9 and map_diff <= 1e-9

@@ -23,7 +23,7 @@ from pathlib import Path
 from factorwind import __version__
 from factorwind.campaign.hashing import file_digest, flight_key
 from factorwind.campaign.layout import partial_path, read_record, record_path, result_path, write_json
-from factorwind.errors import FactorwindError
+from factorwind.errors import FactorwindError, FlightLogWarning
 
 
 @dataclass(frozen=True)
@@ -55,14 +55,14 @@ def parse_verb(argv: list[str]) -> argparse.Namespace:
 
 
 def _run_estimate(task: FlightTask, output: Path) -> list[str]:
-    """``factorwind estimate`` on the task's flight into ``output``; returns the warnings it gave."""
+    """``factorwind estimate`` on the task's flight into ``output``; returns its flight-log warnings (gaps, ...)."""
     args = parse_verb(["estimate", task.flight, "-o", str(output), "--quiet"])
     for dest, value in task.estimate.items():
         setattr(args, dest, list(value) if isinstance(value, list) else value)
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+        warnings.simplefilter("always", FlightLogWarning)  # as the CLI shows them: every one, on its own line
         args._run(args)
-    return list(dict.fromkeys(str(w.message) for w in caught))
+    return list(dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, FlightLogWarning)))
 
 
 def _flight_seconds(result: Path) -> float | None:
@@ -95,7 +95,7 @@ def estimate_flight(task: FlightTask) -> dict:
     matches) or ``failed`` (with ``error``, the one-line message
     ``factorwind estimate`` would print; a stale result is then removed).
     """
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     out = Path(task.out)
     result, record = result_path(out, task.name), record_path(out, task.name)
     base = {"name": task.name, "flight": task.flight, "worker": f"{socket.gethostname()}:{os.getpid()}"}
@@ -122,7 +122,8 @@ def estimate_flight(task: FlightTask) -> dict:
     flight_seconds = _flight_seconds(result)
     wall = time.perf_counter() - start
     entry = {**base, "result": str(result), "key": key, "flight_sha256": digest, "factorwind": __version__,
-             "wall_seconds": round(wall, 3), "flight_seconds": flight_seconds,
+             "wall_seconds": round(wall, 3), "cpu_seconds": round(time.process_time() - cpu, 3),
+             "flight_seconds": flight_seconds,
              "real_time_factor": round(flight_seconds / wall, 2) if flight_seconds else None,
              "peak_rss_mib": _peak_rss_mib(), "warnings": caught,
              "finished": datetime.now(UTC).isoformat(timespec="seconds")}
