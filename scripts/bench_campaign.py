@@ -119,8 +119,10 @@ def main_bench(argv: list[str] | None = None) -> int:
             raise SystemExit(f"campaign failed (exit {rc}); see {campaign_out / 'campaign.json'}")
         report = json.loads((campaign_out / "campaign.json").read_text())
         peaks: dict[str, float] = {}
+        busy: dict[str, float] = {}
         for r in report["flights"]:
             peaks[r["worker"]] = max(peaks.get(r["worker"], 0.0), r["peak_rss_mib"] or 0.0)
+            busy[r["worker"]] = busy.get(r["worker"], 0.0) + r["wall_seconds"]
         est_diff = max(_largest_difference(a, result_path(campaign_out, f.stem))
                        for a, f in zip(serial_results, flights, strict=True))
         map_diff = _map_difference(serial_out / "map.npz", campaign_out / "map.npz")
@@ -134,7 +136,8 @@ def main_bench(argv: list[str] | None = None) -> int:
             "campaign_s": campaign_s, "campaign_map_s": map_campaign_s,
             "speedup": serial_s / campaign_s, "speedup_estimates": est_s / (campaign_s - map_campaign_s),
             "serial_estimate_cpu_s": est_cpu, "worker_estimate_cpu_s": worker_cpu,
-            "serial_peak_rss_mib": serial_rss, "worker_peak_rss_mib": peaks,
+            "serial_peak_rss_mib": serial_rss, "worker_peak_rss_mib": peaks, "worker_busy_s": busy,
+            "campaign_start_and_overhead_s": campaign_s - map_campaign_s - max(busy.values()),
             "largest_estimate_difference": est_diff, "largest_map_difference": map_diff,
         }
     print(command)
@@ -145,7 +148,9 @@ def main_bench(argv: list[str] | None = None) -> int:
     print(f"CPU of the estimates: serial {est_cpu:.1f} s, summed over the workers {worker_cpu:.1f} s "
           "(the campaign's own cost per flight; wall times depend on what else the machine runs)")
     for worker, peak in sorted(peaks.items()):
-        print(f"  worker {worker}: peak {peak:.0f} MiB")
+        print(f"  worker {worker}: busy {busy[worker]:.1f} s on its flights, peak {peak:.0f} MiB")
+    print(f"  cluster start, imports and scheduling: {figures['campaign_start_and_overhead_s']:.1f} s "
+          "(campaign time - map - the busiest worker)")
     same = est_diff <= 1e-9 and map_diff <= 1e-9
     print(f"identical: {'yes' if same else 'NO'} (largest difference: estimates {est_diff:.3g}, map {map_diff:.3g})")
     if args.json:

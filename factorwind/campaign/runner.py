@@ -104,11 +104,16 @@ def _client(campaign: Campaign):
         return
     if campaign.workers < 1:
         raise FactorwindError(f"--workers: expected at least 1, got {campaign.workers}")
+    import dask
+
     dashboard = ":0" if importlib.util.find_spec("bokeh") else None
-    cluster = distributed.LocalCluster(
-        n_workers=campaign.workers, threads_per_worker=1, processes=True, dashboard_address=dashboard,
-        memory_limit=campaign.memory_limit or "auto", silence_logs=logging.ERROR,
-        preload=["factorwind.campaign.preload"])
+    # Dask's statistical profiler samples the running task's stack every 10 ms; it costs CPU per flight
+    # (docs/campaigns.md, "Benchmark") and only feeds the dashboard's profile page.
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = distributed.LocalCluster(
+            n_workers=campaign.workers, threads_per_worker=1, processes=True, dashboard_address=dashboard,
+            memory_limit=campaign.memory_limit or "auto", silence_logs=logging.ERROR,
+            preload=["factorwind.campaign.preload"])
     with cluster, distributed.Client(cluster) as client:
         yield client
 
