@@ -165,3 +165,31 @@ def test_ctrl_c_keeps_finished_flights_and_a_rerun_finishes(tmp_path, campaign_f
     assert rerun.returncode == 0, rerun.stderr
     status = _status(_report(out))
     assert all(status[n] == "skipped" for n in finished) and set(status.values()) <= {"done", "skipped"}
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_flight_is_retried_on_a_running_scheduler(tmp_path, campaign_flights, bounded_time):
+    """``--scheduler`` of a cluster the test runs; one worker is killed while it estimates; Dask reruns the flight."""
+    distributed = pytest.importorskip("distributed")
+    import threading
+
+    out = tmp_path / "out"
+    flights = [str(campaign_flights[n]) for n in ("north", "south")]
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  preload=["factorwind.campaign.preload"]) as cluster, \
+            distributed.Client(cluster) as client:
+        outcome = {}
+        runner = threading.Thread(target=lambda: outcome.setdefault("rc", main(
+            ["campaign", *flights, "-o", str(out), "--scheduler", cluster.scheduler_address, "--no-map", "--quiet"])))
+        runner.start()
+        busy = {}
+        while runner.is_alive() and not busy:
+            busy = {w: tasks for w, tasks in client.processing().items() if tasks}
+            time.sleep(0.05)
+        if busy:
+            pids = client.run(os.getpid)
+            os.kill(pids[next(iter(busy))], signal.SIGKILL)
+        runner.join(timeout=LIMIT_S - 20)
+    assert busy, "the campaign finished before a worker could be killed"
+    assert outcome.get("rc") == 0
+    assert _status(_report(out)) == {"north": "done", "south": "done"}
