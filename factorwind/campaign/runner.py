@@ -160,10 +160,10 @@ def run_campaign(campaign: Campaign) -> dict:
         from factorwind.commands.map import config_from_args
 
         config_from_args(_namespace(campaign.map_options))  # a bad grid option fails now, not after the flights
-    prepare_output(campaign.out)
-    remove_partials(campaign.out, [t.name for t in tasks])
     records: dict[str, dict] = {}
     with _client(campaign) as client:
+        prepare_output(campaign.out)  # only once the cluster is there: a bad --scheduler leaves nothing behind
+        remove_partials(campaign.out, [t.name for t in tasks])
         link = _dashboard(client, local=not campaign.scheduler)
         n_workers = len(client.scheduler_info().get("workers", {}))
         cluster = {"scheduler": client.scheduler.address, "workers": n_workers, "dashboard": link}

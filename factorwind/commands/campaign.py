@@ -110,7 +110,7 @@ def run(args) -> int:
         estimate=forwarded(args, "estimate"),
         files=tuple(d for d in FILE_OPTIONS if d in args._forwarded["estimate"]),
         map_options=None if args.no_map else forwarded(args, "map"),
-        workers=args.workers or default_workers(),
+        workers=default_workers() if args.workers is None else args.workers,
         scheduler=args.scheduler,
         memory_limit=args.memory_limit,
         progress=not args.quiet and sys.stderr.isatty(),

@@ -70,6 +70,7 @@ def test_bad_input_is_refused_before_any_flight_runs(tmp_path, dummy_flight, cap
         ([north, str(twin)], "both would write flights/north.wind.mcap"),
         ([north, north], "given twice"),
         ([north, "--calibration", str(tmp_path / "none.toml")], "--calibration"),
+        ([north, "--workers", "0"], "--workers: expected at least 1"),
     ]:
         assert main(["campaign", *argv, "-o", str(tmp_path / "out"), "--quiet"]) == 2
         err = capsys.readouterr().err
