@@ -244,6 +244,9 @@ class Assembler:
     def _esc_status(self, msg) -> None:
         if not self._uses("esc", "ESC_STATUS", "ESC_STATUS") or (t := self._usec(msg)) is None:
             return
+        if self.esc.last is not None and t <= self.esc.last:  # part of a set already handed out, or older
+            self.counts["esc:" + ("duplicate" if t == self.esc.last else "late")] += 1
+            return
         parts = self._esc_parts.setdefault(t, {})
         if msg.index in parts:
             self.counts["esc:duplicate"] += 1
