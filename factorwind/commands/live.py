@@ -122,6 +122,7 @@ def run(args) -> int:
         line = f"live: {stats['estimates']} estimates, {stats['wind_cov_sent']} WIND_COV sent"
         if lat["n"]:
             line += f", latency p50 {lat['p50']:.1f} ms p99 {lat['p99']:.1f} ms"
-        line += f", CPU {100 * stats['cpu_fraction']:.0f} % of one core"
+        busy = stats["streaming"]["cpu_fraction"] if stats["streaming"] else stats["cpu_fraction"]
+        line += f", CPU {100 * busy:.0f} % of one core while streaming"
         print(line + (f"; wrote {args.record}" if args.record else ""), file=sys.stderr)
     return 0

@@ -74,6 +74,7 @@ class LiveSession:
         self.link = Counter()  # seq_lost, seq_other (duplicates / reordered), datagrams
         self._esc_recent: deque = deque(maxlen=256)
         self.port = None  # the Foxglove server's port
+        self._first = self._last = None  # (monotonic, CPU s) at the first and the last packet
 
     def stop(self, *_args) -> None:
         self._stopping = True
@@ -170,7 +171,10 @@ class LiveSession:
                     time.sleep(0.05)
             msgs, arrived = self._read(conn, udp)
             if arrived is not None:
+                if last_packet is None:
+                    self._first = (arrived, _cpu())
                 last_packet = arrived
+                self._last = (arrived, _cpu())
             elif o.idle_exit is not None and last_packet is not None and now - last_packet >= o.idle_exit:
                 break
             for m, address in msgs:
@@ -280,8 +284,12 @@ class LiveSession:
 
     def stats(self, wall: float, cpu: float, sent: int, recorded) -> dict:
         lat = np.array(self.latency) * 1e3
+        streaming = None
+        if self._first is not None and self._last[0] > self._first[0]:
+            span = self._last[0] - self._first[0]
+            streaming = {"seconds": span, "cpu_fraction": (self._last[1] - self._first[1]) / span}
         return {
-            "wall_seconds": wall, "cpu_seconds": cpu, "cpu_fraction": cpu / max(wall, 1e-9),
+            "wall_seconds": wall, "cpu_seconds": cpu, "cpu_fraction": cpu / max(wall, 1e-9), "streaming": streaming,
             "estimates": len(self.estimates), "wind_cov_sent": sent,
             "latency_ms": {"p50": float(np.percentile(lat, 50)) if lat.size else None,
                            "p99": float(np.percentile(lat, 99)) if lat.size else None,

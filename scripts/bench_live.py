@@ -1,0 +1,219 @@
+"""Benchmark of the live MAVLink path on the loopback: replay → ``factorwind live`` (a subprocess) → WIND_COV.
+
+    python scripts/bench_live.py [--flight datasets/sample-flight.mcap] [--duration 60] [--only latency,cpu,faults]
+
+* latency: replay at ``--latency-speed`` (10×); per WIND_COV, the time from the replay's write of the last
+  input its interval needs (the first pose and ESC sample past the interval's end plus the ESC filter's delay,
+  and the IMU to its end) to the WIND_COV's arrival here (end to end, both clocks CLOCK_MONOTONIC), and the
+  live process's own figure (newest datagram read → WIND_COV written); p50 / p99.
+* cpu: replay at 1× for ``--cpu-duration`` s; the live process's CPU time over the span it received packets.
+* faults: horizontal RMSE against ``/wind/truth`` of ``estimate --method online`` on the flight, of live
+  loss-free, live with 10 % loss, and live with a 5 s drop; and how soon estimates resume after the drop.
+
+Prints one JSON document; every figure comes with the command line that measured it.  The machine's load
+(``os.getloadavg``) is printed with it: the live loop shares the cores with whatever else runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from factorwind.estimation import EstimatorConfig, SensorNoise, estimate  # noqa: E402
+from factorwind.estimation.measurements import power_filter_delay  # noqa: E402
+from factorwind.flightlog import read_flight  # noqa: E402
+from factorwind.live.dialect import connect  # noqa: E402
+from factorwind.live.replay import LinkFaults, replay  # noqa: E402
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Live:
+    """``factorwind live`` as a subprocess on a free UDP port, recording and writing its stats."""
+
+    def __init__(self, flight_path: Path, folder: Path, name: str):
+        self.port = free_port()
+        self.record = folder / f"{name}.mcap"
+        self.stats_path = folder / f"{name}.json"
+        self.cmd = [sys.executable, "-m", "factorwind", "live", "--mavlink", f"udpin:127.0.0.1:{self.port}",
+                    "--vehicle", str(flight_path), "--sensor-noise", str(flight_path), "--send-wind",
+                    "--record", str(self.record), "--stats", str(self.stats_path), "--exit-after-idle", "3"]
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        self.log = open(folder / f"{name}.log", "w+")  # noqa: SIM115 - closed in finish()
+        self.proc = subprocess.Popen(self.cmd, stderr=self.log, env=env)
+        end = time.monotonic() + 180
+        while True:
+            self.log.seek(0)
+            if "listening" in self.log.read():
+                break
+            if time.monotonic() > end or self.proc.poll() is not None:
+                raise SystemExit(f"live did not start: {' '.join(self.cmd)}")
+            time.sleep(0.2)
+
+    def finish(self) -> dict:
+        self.proc.wait(600)
+        self.log.close()
+        return json.loads(self.stats_path.read_text())
+
+
+def run_pair(flight, flight_path: Path, folder: Path, name: str, speed: float, duration: float | None,
+             faults: LinkFaults | None = None):
+    """One replay into one live process; returns (stats, WIND_COV [(wall, time_usec, wind, var_h)], writes)."""
+    from pymavlink.dialects.v20 import ardupilotmega
+
+    live = Live(flight_path, folder, name)
+    conn = connect(f"udpout:127.0.0.1:{live.port}", source_system=1, source_component=1, input=False)
+    heard, writes, done = [], [], threading.Event()
+
+    def listen():
+        parser = ardupilotmega.MAVLink(None)
+        conn.port.settimeout(0.05)
+        while not done.is_set():
+            try:
+                data = conn.port.recv(65536)
+            except (TimeoutError, BlockingIOError, OSError):
+                continue
+            now = time.monotonic()
+            for m in parser.parse_buffer(data) or []:
+                if m.get_type() == "WIND_COV":
+                    heard.append((now, m.time_usec, (m.wind_x, m.wind_y, m.wind_z), m.var_horiz))
+
+    listener = threading.Thread(target=listen, daemon=True)
+    listener.start()
+    counts = replay(flight, conn, speed=speed, duration=duration, faults=faults,
+                    on_send=lambda t, wall: writes.append((t, wall)))
+    stats = live.finish()
+    done.set()
+    listener.join(5)
+    replay_cmd = (f"factorwind replay {flight_path} --mavlink udpout:127.0.0.1:PORT --speed {speed:g}"
+                  + (f" --duration {duration:g}" if duration else "") + _fault_args(faults))
+    stats["commands"] = [" ".join(live.cmd[1:]).replace(sys.executable, "python"), replay_cmd]
+    stats["replay"] = counts
+    return stats, heard, np.array(writes), live.record
+
+
+def _fault_args(faults: LinkFaults | None) -> str:
+    if faults is None:
+        return ""
+    out = ""
+    for name in ("loss", "duplicate", "reorder"):
+        if getattr(faults, name):
+            out += f" --{name} {getattr(faults, name):g}"
+    if faults.drop:
+        out += f" --drop {faults.drop[0]:g},{faults.drop[1]:g}"
+    return out + f" --seed {faults.seed}"
+
+
+def needed_time(flight, t_mid: np.ndarray, dt: float, latency: float) -> np.ndarray:
+    """Log time of the last input the online estimator waits for before estimating the interval at t_mid."""
+    end = t_mid + 0.5 * dt
+    delay = latency - 0.5 * dt
+    period = float(np.median(np.diff(flight.esc.t)))
+
+    def first(t, after, strict=True):
+        i = np.searchsorted(t, after, side="right" if strict else "left")
+        return t[np.minimum(i, len(t) - 1)]
+
+    return np.maximum.reduce([first(flight.pose.t, end + delay), first(flight.esc.t, end + delay + period),
+                              first(flight.imu.t, end, strict=False)])
+
+
+def horizontal_rmse(t, wind, truth) -> float:
+    tw = np.column_stack([np.interp(t, truth.t, truth.wind[:, i]) for i in range(2)])
+    return float(np.sqrt(np.mean(np.sum((wind[:, :2] - tw) ** 2, axis=1))))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--flight", default=str(ROOT / "datasets" / "sample-flight.mcap"))
+    p.add_argument("--duration", type=float, default=60.0, help="s of the flight replayed (latency, faults)")
+    p.add_argument("--latency-speed", type=float, default=10.0)
+    p.add_argument("--fault-speed", type=float, default=10.0)
+    p.add_argument("--cpu-duration", type=float, default=20.0, help="s replayed at 1x for the CPU figure")
+    p.add_argument("--only", default="latency,cpu,faults")
+    args = p.parse_args(argv)
+    parts = set(args.only.split(","))
+    path = Path(args.flight)
+    flight = read_flight(path, required=("/imu", "/pose", "/esc"))
+    report = {"command": "python scripts/bench_live.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+              "loadavg_before": os.getloadavg()}
+    with tempfile.TemporaryDirectory(prefix="bench-live-") as tmp:
+        folder = Path(tmp)
+        if "latency" in parts:
+            stats, heard, writes, _ = run_pair(flight, path, folder, "latency", args.latency_speed, args.duration)
+            cfg = EstimatorConfig()
+            dt = 1.0 / cfg.state_rate
+            stamp = np.array([h[1] for h in heard]) * 1e-6
+            period = float(np.median(np.diff(flight.esc.t)))
+            need = needed_time(flight, stamp, dt, 0.5 * dt + power_filter_delay(cfg.esc_cutoff, 1.0 / period))
+            k = np.minimum(np.searchsorted(writes[:, 0], need - 1e-9), len(writes) - 1)
+            e2e = (np.array([h[0] for h in heard]) - writes[k, 1]) * 1e3
+            report["latency"] = {"speed": args.latency_speed, "wind_cov": len(heard),
+                                 "end_to_end_ms": {"p50": float(np.percentile(e2e, 50)),
+                                                   "p99": float(np.percentile(e2e, 99))},
+                                 "in_live_ms": stats["latency_ms"], "update_ms_p50": stats["update_ms_p50"],
+                                 "cpu_fraction_streaming": stats["streaming"], "commands": stats["commands"]}
+        if "cpu" in parts:
+            stats, heard, _, _ = run_pair(flight, path, folder, "cpu", 1.0, args.cpu_duration)
+            report["cpu_1x"] = {"streaming": stats["streaming"], "wind_cov": len(heard),
+                                "in_live_latency_ms": stats["latency_ms"], "commands": stats["commands"]}
+        if "faults" in parts:
+            truth = flight.series("/wind/truth")
+            noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
+            ref = estimate(flight, method="online", config=EstimatorConfig(noise=noise))
+            keep = ref.t < args.duration
+            out = {"estimate_online": horizontal_rmse(ref.t[keep], ref.wind[keep], truth),
+                   "reference_command": f"factorwind estimate {path} --method online -o OUT.mcap"}
+            drop_start = min(20.0, 0.4 * args.duration)
+            runs = {"loss_free": None, "loss_10pct": LinkFaults(loss=0.1, seed=1),
+                    "drop_5s": LinkFaults(drop=(drop_start, 5.0), seed=1)}
+            for name, faults in runs.items():
+                stats, heard, writes, record = run_pair(flight, path, folder, name, args.fault_speed, args.duration,
+                                                        faults)
+                w = read_flight(record, required=("/wind/estimate",)).series("/wind/estimate")
+                t = w.t_ns / 1e9
+                entry = {"rmse_horizontal": horizontal_rmse(t, w.wind, truth), "estimates": len(t),
+                         "drops": stats["drops"], "estimator_errors": stats["estimator_errors"],
+                         "commands": stats["commands"]}
+                if faults is not None and faults.drop:
+                    back = drop_start + 5.0
+                    after = t[t >= back]
+                    entry["first_stamp_after_drop_s"] = float(after.min() - back) if after.size else None
+                    # wall clock: the link's return (first write after the drop) to the first WIND_COV after it
+                    ret = writes[np.searchsorted(writes[:, 0], back), 1]
+                    later = [h[0] for h in heard if h[1] * 1e-6 >= back]
+                    entry["resume_wall_s"] = float(min(later) - ret) if later else None
+                    gap = (t > drop_start) & (t < back)
+                    pre = (t > drop_start - 2) & (t <= drop_start)
+                    sig = np.sqrt(w.covariance[:, 0, 0] + w.covariance[:, 1, 1])
+                    entry["sigma_h_before_drop"] = float(sig[pre].mean()) if pre.any() else None
+                    entry["sigma_h_end_of_drop"] = float(sig[gap].max()) if gap.any() else None
+                out[name] = entry
+            base = out["estimate_online"]
+            out["rmse_growth_loss_10pct"] = out["loss_10pct"]["rmse_horizontal"] / base - 1
+            report["faults"] = out
+    report["loadavg_after"] = os.getloadavg()
+    print(json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
