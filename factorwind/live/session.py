@@ -178,12 +178,12 @@ class LiveSession:
             elif o.idle_exit is not None and last_packet is not None and now - last_packet >= o.idle_exit:
                 break
             for m, address in msgs:
-                system_before = asm.system
                 asm.feed(m, address)
                 if asm.system is not None and m.get_srcSystem() == asm.system:
                     self._sequence(m)
-                    if system_before is None:
+                    if heartbeat_since is None:  # the first message of the target system
                         heartbeat_since = time.monotonic()
+                        conn.mav.srcSystem = asm.system  # a companion computer speaks as its vehicle's system
             batch = asm.drain()
             if batch:
                 self._push(batch, recorder)
@@ -193,7 +193,7 @@ class LiveSession:
                 except FactorwindError as exc:
                     self.errors[str(exc)] += 1
                     if self.errors[str(exc)] == 1:
-                        print(f"factorwind live: estimator: {exc}", file=self.out)
+                        self._say(f"factorwind live: estimator: {exc}")
                     out = []
                 self.update_seconds.append(time.monotonic() - tic)
                 for e in out:
@@ -211,19 +211,23 @@ class LiveSession:
                 for stream in ("imu", "pose", "esc"):
                     if getattr(asm, stream).last is None and now - warned.get(stream, -1e9) > 10.0:
                         warned[stream] = now
-                        print(f"factorwind live: no {stream} samples from system {asm.system} after "
-                              f"{now - heartbeat_since:.0f} s: enable {ENABLE_HINT[stream]}", file=self.out)
+                        self._say(f"factorwind live: no {stream} samples from system {asm.system} after "
+                                  f"{now - heartbeat_since:.0f} s: enable {ENABLE_HINT[stream]}")
             if now >= next_status:
                 line, rates = self._status(status_counts, now - next_status + o.status_interval)
                 status_counts = Counter(asm.counts)
                 next_status = now + o.status_interval
-                if self.out is not None and o.status_interval > 0:
-                    print(line, file=self.out, flush=True)
+                if o.status_interval > 0:
+                    self._say(line)
                 if view is not None:
                     view.status(rates, self._drops(), asm.clock.now)
         wall = time.monotonic() - wall0
         return self.stats(wall, _cpu() - cpu0, sender.sent if sender is not None else 0,
                           recorder.counts if recorder is not None else None)
+
+    def _say(self, line: str) -> None:
+        if self.out is not None:
+            print(line, file=self.out, flush=True)
 
     def _push(self, batch, recorder) -> None:
         est = self.estimator

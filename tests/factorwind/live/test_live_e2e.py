@@ -193,3 +193,35 @@ def test_link_faults_a_drop_and_a_second_system_are_counted_and_survived(flight,
     assert during.max() > 1.2 * before.mean()
     after = t[(t > 5.0)]
     assert after.size and after.min() < 6.0
+
+
+def test_a_missing_stream_is_named_with_what_to_enable(flight, config, monkeypatch):
+    import io
+
+    from factorwind.live import session as session_module
+
+    monkeypatch.setattr(session_module, "MISSING_AFTER", 0.5)
+    port = free_udp_port()
+    out = io.StringIO()
+    opts = LiveOptions(url=f"udpin:127.0.0.1:{port}", vehicle=flight.vehicle, config=config, status_interval=0.5,
+                       max_seconds=4.0)
+    ready, result = threading.Event(), {}
+    session = LiveSession(opts, out=out, on_ready=lambda s: ready.set())
+    thread = threading.Thread(target=lambda: result.update(stats=session.run()), daemon=True)
+    thread.start()
+    assert ready.wait(60)
+    conn = connect(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1, input=False)
+    end = time.monotonic() + 2.5
+    k = 0
+    while time.monotonic() < end:  # heartbeats and IMU only: no pose, no ESC
+        conn.mav.heartbeat_send(13, 12, 0, 0, 4)
+        conn.mav.highres_imu_send(k * 10_000, 0, 0, -9.8, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0x3F)
+        k += 1
+        time.sleep(0.01)
+    thread.join(30)
+    lines = out.getvalue().splitlines()
+    esc = [line for line in lines if line.startswith("factorwind live: no esc samples from system 1")]
+    assert esc and "ESC_STATUS" in esc[0] and "mavlink stream" in esc[0] and "ESC_TELEMETRY_1_TO_4" in esc[0]
+    assert any(line.startswith("factorwind live: no pose samples") for line in lines)
+    assert not any(line.startswith("factorwind live: no imu samples") for line in lines)
+    assert any("HIGHRES_IMU" in line and "/s" in line for line in lines)  # the status line's rates
