@@ -146,7 +146,9 @@ def main(argv=None) -> int:
     p.add_argument("--flight", default=str(ROOT / "datasets" / "sample-flight.mcap"))
     p.add_argument("--duration", type=float, default=60.0, help="s of the flight replayed (latency, faults)")
     p.add_argument("--latency-speed", type=float, default=10.0)
-    p.add_argument("--fault-speed", type=float, default=10.0)
+    p.add_argument("--fault-speed", type=float, default=10.0, help="replay speed of the loss-free and loss runs")
+    p.add_argument("--drop-speed", type=float, default=1.0,
+                   help="replay speed of the drop run (1: the wall-clock resume time means what it says)")
     p.add_argument("--cpu-duration", type=float, default=20.0, help="s replayed at 1x for the CPU figure")
     p.add_argument("--only", default="latency,cpu,faults")
     args = p.parse_args(argv)
@@ -186,13 +188,18 @@ def main(argv=None) -> int:
             runs = {"loss_free": None, "loss_10pct": LinkFaults(loss=0.1, seed=1),
                     "drop_5s": LinkFaults(drop=(drop_start, 5.0), seed=1)}
             for name, faults in runs.items():
-                stats, heard, writes, record = run_pair(flight, path, folder, name, args.fault_speed, args.duration,
-                                                        faults)
+                speed = args.drop_speed if name == "drop_5s" else args.fault_speed
+                stats, heard, writes, record = run_pair(flight, path, folder, name, speed, args.duration, faults)
                 w = read_flight(record, required=("/wind/estimate",)).series("/wind/estimate")
                 t = w.t_ns / 1e9
                 entry = {"rmse_horizontal": horizontal_rmse(t, w.wind, truth), "estimates": len(t),
                          "drops": stats["drops"], "estimator_errors": stats["estimator_errors"],
                          "commands": stats["commands"]}
+                if name == "loss_free":  # against estimate --method online, interval by interval
+                    k = np.searchsorted(ref.t, t - 1e-9)
+                    sig = np.sqrt(np.einsum("kii->ki", w.covariance))
+                    entry["max_abs_diff_vs_estimate_online"] = np.max(np.abs(w.wind - ref.wind[k]), axis=0).tolist()
+                    entry["max_rel_sigma_diff"] = np.max(np.abs(sig / ref.sigma[k] - 1), axis=0).tolist()
                 if faults is not None and faults.drop:
                     back = drop_start + 5.0
                     after = t[t >= back]
@@ -200,6 +207,7 @@ def main(argv=None) -> int:
                     # wall clock: the link's return (first write after the drop) to the first WIND_COV after it
                     ret = writes[np.searchsorted(writes[:, 0], back), 1]
                     later = [h[0] for h in heard if h[1] * 1e-6 >= back]
+                    entry["speed"] = speed
                     entry["resume_wall_s"] = float(min(later) - ret) if later else None
                     gap = (t > drop_start) & (t < back)
                     pre = (t > drop_start - 2) & (t <= drop_start)
