@@ -152,10 +152,10 @@ class LiveSession:
 
     def _loop(self, conn, udp, sender, view, recorder) -> dict:
         o, asm, est = self.opts, self.assembler, self.estimator
-        fd = conn.port.fileno() if udp else getattr(conn, "fd", None)
         wall0 = time.monotonic()
         cpu0 = _cpu()
-        next_status = wall0 + o.status_interval
+        interval = o.status_interval if o.status_interval > 0 else 1.0  # the Foxglove rates come at least so often
+        next_status = wall0 + interval
         last_packet = None
         status_counts: Counter = Counter()
         heartbeat_since = None
@@ -164,6 +164,7 @@ class LiveSession:
             now = time.monotonic()
             if o.max_seconds is not None and now - wall0 >= o.max_seconds:
                 break
+            fd = conn.port.fileno() if udp else getattr(conn, "fd", None)  # a TCP server's changes on accept
             if fd is not None:
                 try:
                     select.select([fd], [], [], 0.05)
@@ -214,9 +215,9 @@ class LiveSession:
                         self._say(f"factorwind live: no {stream} samples from system {asm.system} after "
                                   f"{now - heartbeat_since:.0f} s: enable {ENABLE_HINT[stream]}")
             if now >= next_status:
-                line, rates = self._status(status_counts, now - next_status + o.status_interval)
+                line, rates = self._status(status_counts, now - next_status + interval)
                 status_counts = Counter(asm.counts)
-                next_status = now + o.status_interval
+                next_status = now + interval
                 if o.status_interval > 0:
                     self._say(line)
                 if view is not None:

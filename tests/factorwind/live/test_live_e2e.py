@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("pymavlink")
 
-from conftest import free_udp_port  # noqa: E402
+from conftest import free_tcp_port, free_udp_port  # noqa: E402
 
 from factorwind.estimation import EstimatorConfig, SensorNoise, estimate  # noqa: E402
 from factorwind.flightlog import Esc, Flight, Imu, Pose, read_flight  # noqa: E402
@@ -225,3 +225,26 @@ def test_a_missing_stream_is_named_with_what_to_enable(flight, config, monkeypat
     assert any(line.startswith("factorwind live: no pose samples") for line in lines)
     assert not any(line.startswith("factorwind live: no imu samples") for line in lines)
     assert any("HIGHRES_IMU" in line and "/s" in line for line in lines)  # the status line's rates
+
+
+def test_over_tcp_the_estimate_and_wind_cov_flow_too(flight, config):
+    from pymavlink.dialects.v20 import ardupilotmega
+
+    port = free_tcp_port()
+    opts = LiveOptions(url=f"tcpin:127.0.0.1:{port}", vehicle=flight.vehicle, config=config, send_wind=True,
+                       status_interval=0.5, idle_exit=2.0, max_seconds=60)
+    session, thread, result = start_live(opts)
+    conn = connect(f"tcp:127.0.0.1:{port}", source_system=1, source_component=1, input=False)
+    replay(flight, conn, speed=3.0, duration=3.0)
+    parser, heard, end = ardupilotmega.MAVLink(None), [], time.monotonic() + 5
+    conn.port.settimeout(0.2)
+    while time.monotonic() < end and len(heard) < 5:
+        try:
+            data = conn.port.recv(65536)
+        except (TimeoutError, BlockingIOError):
+            continue
+        heard += [m for m in parser.parse_buffer(data) or [] if m.get_type() == "WIND_COV"]
+    conn.close()
+    thread.join(30)
+    assert not thread.is_alive() and "error" not in result, result.get("error")
+    assert len(session.estimates) >= 10 and len(heard) >= 5
