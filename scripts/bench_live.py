@@ -55,7 +55,7 @@ class Live:
         self.stats_path = folder / f"{name}.json"
         self.cmd = [sys.executable, "-m", "factorwind", "live", "--mavlink", f"udpin:127.0.0.1:{self.port}",
                     "--vehicle", str(flight_path), "--sensor-noise", str(flight_path), "--send-wind",
-                    "--record", str(self.record), "--stats", str(self.stats_path), "--exit-after-idle", "3"]
+                    "--record", str(self.record), "--stats", str(self.stats_path), "--exit-after-idle", "8"]
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         self.log = open(folder / f"{name}.log", "w+")  # noqa: SIM115 - closed in finish()
         self.proc = subprocess.Popen(self.cmd, stderr=self.log, env=env)

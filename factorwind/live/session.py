@@ -75,6 +75,7 @@ class LiveSession:
         self._esc_recent: deque = deque(maxlen=256)
         self.port = None  # the Foxglove server's port
         self._first = self._last = None  # (monotonic, CPU s) at the first and the last packet
+        self._udp_port, self._udp_drops0 = None, 0
 
     def stop(self, *_args) -> None:
         self._stopping = True
@@ -93,6 +94,8 @@ class LiveSession:
         if udp:
             # room for a few seconds of the stream while an update runs (capped by net.core.rmem_max)
             conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+            self._udp_port = conn.port.getsockname()[1]
+            self._udp_drops0 = udp_socket_drops(self._udp_port) or 0
         sender = WindCovSender(conn) if o.send_wind else None
         view = recorder = None
         try:
@@ -264,6 +267,10 @@ class LiveSession:
         drops.update({k: c[k] for k in ("other_system", "before_heartbeat", "bad_data",
                                         "unix_time_before_system_time") if c.get(k)})
         drops.update({k: v for k, v in self.link.items() if k.startswith("seq_")})
+        if self._udp_port is not None:
+            overflow = udp_socket_drops(self._udp_port)
+            if overflow:
+                drops["socket_overflow"] = overflow - self._udp_drops0
         return drops
 
     def _status(self, before: Counter, span: float) -> tuple[str, dict]:
@@ -304,6 +311,24 @@ class LiveSession:
             "drops": self._drops(), "system": self.assembler.system, "recorded": recorded,
             "estimator_errors": dict(self.errors),
         }
+
+
+def udp_socket_drops(port: int) -> int | None:
+    """Datagrams the kernel dropped on the UDP socket bound to ``port`` (its receive buffer was full), from
+    Linux's /proc/net/udp; None where that is not available."""
+    total, found = 0, False
+    for table in ("/proc/net/udp", "/proc/net/udp6"):
+        try:
+            with open(table) as fh:
+                rows = fh.read().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            cols = row.split()
+            if len(cols) > 12 and int(cols[1].rsplit(":", 1)[1], 16) == port:
+                total += int(cols[-1])
+                found = True
+    return total if found else None
 
 
 def _cpu() -> float:
