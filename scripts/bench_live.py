@@ -159,23 +159,28 @@ def main(argv=None) -> int:
               "loadavg_before": os.getloadavg()}
     with tempfile.TemporaryDirectory(prefix="bench-live-") as tmp:
         folder = Path(tmp)
-        if "latency" in parts:
-            stats, heard, writes, _ = run_pair(flight, path, folder, "latency", args.latency_speed, args.duration)
-            cfg = EstimatorConfig()
-            dt = 1.0 / cfg.state_rate
+        cfg = EstimatorConfig()
+        dt = 1.0 / cfg.state_rate
+        period = float(np.median(np.diff(flight.esc.t)))
+        filter_latency = 0.5 * dt + power_filter_delay(cfg.esc_cutoff, 1.0 / period)
+
+        def end_to_end(heard, writes) -> dict:
             stamp = np.array([h[1] for h in heard]) * 1e-6
-            period = float(np.median(np.diff(flight.esc.t)))
-            need = needed_time(flight, stamp, dt, 0.5 * dt + power_filter_delay(cfg.esc_cutoff, 1.0 / period))
+            need = needed_time(flight, stamp, dt, filter_latency)
             k = np.minimum(np.searchsorted(writes[:, 0], need - 1e-9), len(writes) - 1)
             e2e = (np.array([h[0] for h in heard]) - writes[k, 1]) * 1e3
+            return {"p50": float(np.percentile(e2e, 50)), "p99": float(np.percentile(e2e, 99))}
+
+        if "latency" in parts:
+            stats, heard, writes, _ = run_pair(flight, path, folder, "latency", args.latency_speed, args.duration)
             report["latency"] = {"speed": args.latency_speed, "wind_cov": len(heard),
-                                 "end_to_end_ms": {"p50": float(np.percentile(e2e, 50)),
-                                                   "p99": float(np.percentile(e2e, 99))},
-                                 "in_live_ms": stats["latency_ms"], "update_ms_p50": stats["update_ms_p50"],
+                                 "end_to_end_ms": end_to_end(heard, writes),
+                                 "in_live_ms": stats["latency_ms"], "drops": stats["drops"],
                                  "cpu_fraction_streaming": stats["streaming"], "commands": stats["commands"]}
         if "cpu" in parts:
-            stats, heard, _, _ = run_pair(flight, path, folder, "cpu", 1.0, args.cpu_duration)
+            stats, heard, writes, _ = run_pair(flight, path, folder, "cpu", 1.0, args.cpu_duration)
             report["cpu_1x"] = {"streaming": stats["streaming"], "wind_cov": len(heard),
+                                "end_to_end_ms": end_to_end(heard, writes),
                                 "in_live_latency_ms": stats["latency_ms"], "commands": stats["commands"]}
         if "faults" in parts:
             truth = flight.series("/wind/truth")
