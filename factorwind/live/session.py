@@ -35,6 +35,7 @@ ENABLE_HINT = {
            "SERVO_DSHOT_*)",
 }
 RECEIVE_BUFFER = 8 << 20  # bytes
+GAP = 0.5  # s between two samples of a stream: a link drop
 MISSING_AFTER = 3.0  # s of heartbeats without a stream before saying which one is missing
 
 
@@ -76,6 +77,8 @@ class LiveSession:
         self.port = None  # the Foxglove server's port
         self._first = self._last = None  # (monotonic, CPU s) at the first and the last packet
         self._udp_port, self._udp_drops0 = None, 0
+        self._stream_last: dict[str, float] = {}
+        self._after_gap: dict[str, int] = {}  # stream → samples since it came back from a gap
 
     def stop(self, *_args) -> None:
         self._stopping = True
@@ -191,6 +194,8 @@ class LiveSession:
             batch = asm.drain()
             if batch:
                 self._push(batch, recorder)
+                if not self._ready_after_gap(batch):
+                    continue
                 tic = time.monotonic()
                 try:
                     out = est.update()
@@ -228,6 +233,21 @@ class LiveSession:
         wall = time.monotonic() - wall0
         return self.stats(wall, _cpu() - cpu0, sender.sent if sender is not None else 0,
                           recorder.counts if recorder is not None else None)
+
+    def _ready_after_gap(self, batch) -> bool:
+        """False while a stream back from a gap has fewer than two new samples: the estimator would build the
+        intervals of the gap from one sample and refuse (and lose the estimates of that update)."""
+        for stream, b in batch.items():
+            t = b["t"]
+            last = self._stream_last.get(stream)
+            if last is not None and t[0] - last > GAP:
+                self._after_gap[stream] = 0
+            if stream in self._after_gap:
+                self._after_gap[stream] += len(t)
+                if self._after_gap[stream] >= 2:
+                    del self._after_gap[stream]
+            self._stream_last[stream] = float(t[-1])
+        return not self._after_gap
 
     def _say(self, line: str) -> None:
         if self.out is not None:

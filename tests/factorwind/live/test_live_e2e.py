@@ -182,12 +182,10 @@ def test_link_faults_a_drop_and_a_second_system_are_counted_and_survived(flight,
     assert stats["system"] == 1 and drops["other_system"] > 0
     assert drops["seq_lost"] > 0 and drops.get("imu:duplicate", 0) + drops.get("esc:duplicate", 0) > 0
     assert sum(v for k, v in drops.items() if k.endswith(":late")) > 0
-    # at the drop's end the estimator may refuse one update (an interval with too few pose samples); the
-    # next one goes on, which is what the live loop relies on
-    assert sum(stats["estimator_errors"].values()) <= 3
+    assert not stats["estimator_errors"]
     t = np.array([e[0] for e in session.estimates])
     sigma_h = np.array([np.sqrt(e[2][0, 0] + e[2][1, 1]) for e in session.estimates])
-    assert np.all(np.diff(t) > 0)
+    assert np.all(np.diff(t) > 0) and np.allclose(np.diff(t), 0.2)  # every interval, the drop's too
     # the drop covers 3-5 s of the flight: σ widens over it, and estimates resume within 1 s of its end
     before, during = sigma_h[(t > 2.0) & (t < 3.0)], sigma_h[(t > 4.0) & (t < 5.0)]
     assert during.max() > 1.2 * before.mean()
