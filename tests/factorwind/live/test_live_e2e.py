@@ -246,3 +246,22 @@ def test_over_tcp_the_estimate_and_wind_cov_flow_too(flight, config):
     thread.join(30)
     assert not thread.is_alive() and "error" not in result, result.get("error")
     assert len(session.estimates) >= 10 and len(heard) >= 5
+
+
+def test_ardupilot_esc_telemetry_feeds_the_estimate_too(flight, config):
+    port = free_udp_port()
+    opts = LiveOptions(url=f"udpin:127.0.0.1:{port}", vehicle=flight.vehicle, config=config, status_interval=0.5,
+                       idle_exit=2.0, max_seconds=60)
+    session, thread, result = start_live(opts)
+    conn = connect(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1, input=False)
+    replay(flight, conn, speed=3.0, duration=3.0, esc_mode="telemetry")
+    thread.join(30)
+    assert not thread.is_alive() and "error" not in result, result.get("error")
+    assert session.assembler.source["esc"] == "ESC_TELEMETRY" and result["stats"]["messages"]["ESC_TELEMETRY_5_TO_8"]
+    ref = estimate(head(flight, 3.0), method="online", config=config)
+    t = np.array([e[0] for e in session.estimates])
+    wind = np.array([e[1] for e in session.estimates])
+    k = np.searchsorted(ref.t, t - 1e-9)
+    assert len(t) >= 10 and np.allclose(ref.t[k], t)
+    # rpm as uint16 and current in cA: a little coarser than ESC_STATUS, still within 2 cm/s here
+    assert np.max(np.abs(wind - ref.wind[k])) < 0.02
