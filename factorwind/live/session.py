@@ -301,7 +301,8 @@ class LiveSession:
         parts = [f"t {t:.1f} s" if t is not None else "waiting for a heartbeat" if asm.system is None else "t -"]
         if asm.system is not None:
             parts[0] += f" sys {asm.system}"
-        parts.append(" ".join(f"{k} {v:.0f}/s" for k, v in sorted(rates.items()) if v > 0) or "no messages")
+        parts.append(" ".join(f"{k} {v:.0f}/s" if v >= 10 else f"{k} {v:.1f}/s" for k, v in sorted(rates.items())
+                              if v > 0) or "no messages")
         drops = self._drops()
         parts.append("drops " + (", ".join(f"{k} {v}" for k, v in sorted(drops.items())) or "0"))
         if self.latency:
