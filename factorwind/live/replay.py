@@ -198,6 +198,10 @@ def replay(flight, conn, *, speed: float = 1.0, faults: LinkFaults | None = None
     t, packets, counts = schedule(flight, conn.mav, speed=speed, faults=faults, start=start, duration=duration,
                                   esc_mode=esc_mode)
     counts["sent"] = 0
+    server = getattr(conn, "listen", None) is not None  # tcpin: a client must connect first
+    while server and conn.port is None and not (stop is not None and stop()):
+        conn.recv()  # accepts a waiting client
+        time.sleep(0.05)
     due = t / speed
     wall0 = time.monotonic()
     j, n = 0, len(packets)
@@ -213,6 +217,8 @@ def replay(flight, conn, *, speed: float = 1.0, faults: LinkFaults | None = None
             size += len(packets[k])
             k += 1
         k = max(k, j + 1)
+        if server:
+            conn.recv()  # what the listener sends back is not replayed; reading it keeps the connection served
         conn.write(b"".join(packets[j:k]))
         counts["sent"] += k - j
         if on_send is not None:
