@@ -113,3 +113,20 @@ def test_esc_order_from_the_vehicle_file():
     bad = hexa.text.replace('name = "1u"', 'name = "1u"\nesc = 1', 1)
     with pytest.raises(VehicleError, match="one ESC per rotor"):
         esc_order(vehicle_from_toml(bad, "v.toml"))
+
+
+def test_odometry_and_scaled_imu_when_the_preferred_messages_are_absent():
+    a = Assembler(4, system=1)
+    yaw90 = [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)]  # nose east
+    odo = M.MAVLink_odometry_message(2_000_000, 1, 12, 1.0, 2.0, -3.0, yaw90, 2.0, 0.0, 0.0, 0.0, 0.0, 0.3,
+                                     [float("nan")] * 21, [float("nan")] * 21, 0, 0, 0)
+    a.feed(wire(odo))
+    a.feed(wire(M.MAVLink_odometry_message(2_010_000, 20, 12, 0, 0, 0, yaw90, 0, 0, 0, 0, 0, 0, [0.0] * 21,
+                                           [0.0] * 21, 0, 0, 0)))  # not a local NED frame
+    a.feed(wire(M.MAVLink_scaled_imu_message(2000, 0, 0, -1000, 0, 0, 100, 0, 0, 0, 0)))
+    b = a.drain()
+    np.testing.assert_allclose(b["pose"]["velocity"][0], [0, 2, 0], atol=1e-6)  # body forward = east
+    np.testing.assert_allclose(b["pose"]["angular_velocity"][0], [0, 0, 0.3], atol=1e-6)
+    np.testing.assert_allclose(b["imu"]["accel"][0], [0, 0, -9.80665]) and np.testing.assert_allclose(
+        b["imu"]["gyro"][0], [0, 0, 0.1])
+    assert a.counts["odometry:frame_not_local_ned"] == 1 and a.source == {"pose": "ODOMETRY", "imu": "SCALED_IMU"}
