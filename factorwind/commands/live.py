@@ -41,6 +41,9 @@ def add_arguments(p):
     p.add_argument("--sensor-noise", metavar="FLIGHT.mcap",
                    help="take the sensor noise from a flight log's sensor_noise metadata (a recording of this "
                         "vehicle, or the log being replayed); default: factorwind.estimation.SensorNoise()")
+    p.add_argument("--self-calibration", default=None,
+                   help="states estimated with the wind, as for 'factorwind estimate' (default force_bias; 'none' for "
+                        "a flight that will not turn: live cannot drop the force bias afterwards as estimate does)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
                    help="any estimator setting, as for 'factorwind estimate --set'")
     p.add_argument("--stats", metavar="FILE.json", help="write counts, latency and CPU use to FILE.json at the end")
@@ -82,6 +85,10 @@ def options_from_args(args):
 
         noise = SensorNoise.from_metadata(read_flight(args.sensor_noise, required=()).metadata.get("sensor_noise"))
     changes |= {"sources": tuple(s.strip() for s in args.sources.split(",") if s.strip()), "noise": noise}
+    if args.self_calibration is not None:
+        value = args.self_calibration.strip()
+        changes["self_calibration"] = () if value == "none" else tuple(
+            x.strip() for x in value.split(",") if x.strip())
     for item in args.settings:
         name, value = parse_setting(item)
         changes[name] = value

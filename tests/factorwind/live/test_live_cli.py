@@ -82,3 +82,15 @@ def test_ctrl_c_during_live_leaves_a_complete_recording_that_estimate_reads(tmp_
     assert len(rec.series("/wind/estimate").t) >= 2
     assert main(["estimate", str(out), "-o", str(tmp_path / "est.mcap"), "--quiet"]) == 0
     assert read_flight(tmp_path / "est.mcap", required=("/wind/estimate",)).series("/wind/estimate") is not None
+
+
+def test_live_options_follow_estimates():
+    from factorwind.cli import build_parser
+    from factorwind.commands.live import options_from_args
+
+    args = build_parser().parse_args(["live", "--mavlink", "udpin:127.0.0.1:1", "--vehicle", str(SAMPLE),
+                                      "--sensor-noise", str(SAMPLE), "--self-calibration", "none",
+                                      "--set", "esc_cutoff=3"])
+    opts = options_from_args(args)
+    assert opts.config.self_calibration == () and opts.config.esc_cutoff == 3.0
+    assert opts.config.noise.rotor_speed == 2.0 and opts.vehicle.n_rotors == 6
