@@ -94,3 +94,12 @@ def test_live_options_follow_estimates():
     opts = options_from_args(args)
     assert opts.config.self_calibration == () and opts.config.esc_cutoff == 3.0
     assert opts.config.noise.rotor_speed == 2.0 and opts.vehicle.n_rotors == 6
+
+
+def test_without_foxglove_sdk_the_view_says_what_to_install(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "foxglove", None)
+    port = free_udp_port()
+    assert main(["live", "--mavlink", f"udpin:127.0.0.1:{port}", "--vehicle", "tomic2016-hexa", "--foxglove", "0",
+                 "--duration", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("factorwind live: error: --foxglove needs foxglove-sdk: pip install 'factorwind[live]'")
