@@ -91,6 +91,8 @@ ROTOR = (
     Spec("max_speed", "number", "rad/s", "highest rotor speed (for the thrust-to-weight ratio only)", "optional",
          lo=0.0, lo_open=True, hi=20000.0),
     Spec("coaxial_partner", "string", "", "name of the rotor sharing this one's axis (coaxial pair)", "optional"),
+    Spec("esc", "number", "", "index (0-based) of the ESC driving this rotor in MAVLink ESC messages "
+         "(factorwind live); default: the rotor's place in the file", "optional", lo=0.0, hi=63.0),
 )
 
 DRAG = (

@@ -58,6 +58,7 @@ class Rotor:
     coaxial_partner: str | None = None
     group: str = "rotor"
     max_speed: float | None = None  # rad/s, highest rotor speed
+    esc: int | None = None  # 0-based ESC index in MAVLink ESC messages (factorwind live)
 
 
 @dataclass(frozen=True)

@@ -198,7 +198,7 @@ def _rotors(r: _Reader, tables: object) -> list[Rotor]:
             spin=None if v["spin"] is None else (1 if v["spin"] == "ccw" else -1),
             diameter=v["diameter"], c_t=v["c_t"], c_q=v["c_q"], k_q0=v["k_q0"], k_q1=v["k_q1"],
             inertia=v["inertia"], figure_of_merit=v["figure_of_merit"], coaxial_partner=v["coaxial_partner"],
-            group=v["group"], max_speed=v["max_speed"],
+            group=v["group"], max_speed=v["max_speed"], esc=None if v["esc"] is None else int(v["esc"]),
         ))
     if len(rotors) == len(tables):
         _check_names(r, rotors)
