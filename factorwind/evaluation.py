@@ -8,8 +8,11 @@ linearly to the estimate times.  Metrics, all in m/s unless said:
 * ``direction_rmse_deg``: of the horizontal direction error, where the true
   horizontal wind exceeds 0.5 m/s;
 * ``vertical_rmse``: the D axis;
-* ``nees``: mean of eᵀ P⁻¹ e over samples (3 for a consistent estimator)
-  and ``nees_horizontal`` on N, E alone (2 ideal);
+* ``nees``: mean of eᵀ P⁻¹ e over samples with the full 3×3 P (3 for a
+  consistent estimator) and ``nees_horizontal`` on N, E alone with their 2×2
+  block (2 ideal).  Unlike per-axis coverage, both see the correlations: a
+  combination of axes reported as better known than it is shows here;
+* ``nees_vertical``: e_D² / P_DD (1 ideal);
 * ``coverage_1sigma`` / ``coverage_2sigma``: per axis, the fraction of errors
   inside ±1σ / ±2σ (0.683 / 0.954 for a Gaussian).
 
@@ -126,6 +129,7 @@ def metrics(t, wind, covariance, truth_t, truth_wind, *, skip: float = 2.0) -> d
         Ph = P[:, :2, :2]
         out["nees_horizontal"] = float(
             np.mean(np.einsum("ki,ki->k", eg[:, :2], np.linalg.solve(Ph, eg[:, :2, None])[..., 0])))
+        out["nees_vertical"] = float(np.mean(eg[:, 2] ** 2 / P[:, 2, 2]))
         out["coverage_1sigma"] = np.mean(np.abs(eg) < sig, axis=0).tolist()
         out["coverage_2sigma"] = np.mean(np.abs(eg) < 2 * sig, axis=0).tolist()
         out["sigma_median"] = np.median(sig, axis=0).tolist()
@@ -133,18 +137,22 @@ def metrics(t, wind, covariance, truth_t, truth_wind, *, skip: float = 2.0) -> d
 
 
 def format_table(results: dict[str, dict]) -> str:
-    """A plain-text table, one row per topic."""
+    """A plain-text table, one row per topic: NEES horizontal (2 ideal) and 3-D (3 ideal) beside the per-axis
+    2σ coverage (0.954 ideal)."""
     head = (f"{'topic':<28}{'N':>6} {'RMSE N':>7}{'E':>7}{'D':>7} {'horiz':>6} {'speed':>6} "
-            f"{'dir°':>6} {'NEES':>6}  {'2σ cover N/E/D':>16}")
+            f"{'dir°':>6} {'NEES h':>7}{'3-D':>7}  {'2σ cover N/E/D':>16}")
     lines = [head, "-" * len(head)]
     for topic, m in results.items():
         cov = m.get("coverage_2sigma")
         cov_s = "/".join(f"{c:.2f}" for c in cov) if cov else "—"
+        nees_h = f"{m['nees_horizontal']:.2f}" if "nees_horizontal" in m else "—"
         nees = f"{m['nees']:.2f}" if "nees" in m else "—"
         d = m["direction_rmse_deg"]
         lines.append(
             f"{topic:<28}{m['samples']:>6} {m['rmse'][0]:>7.3f}{m['rmse'][1]:>7.3f}{m['rmse'][2]:>7.3f} "
             f"{m['rmse_horizontal']:>6.3f} {m['speed_rmse']:>6.3f} {(f'{d:.1f}' if d is not None else '—'):>6} "
-            f"{nees:>6}  {cov_s:>16}"
+            f"{nees_h:>7}{nees:>7}  {cov_s:>16}"
         )
+    lines.append("NEES: mean eᵀP⁻¹e with the full covariance, 2 ideal horizontal (N, E), 3 ideal 3-D; "
+                 "2σ cover: 0.95 ideal per axis")
     return "\n".join(lines)

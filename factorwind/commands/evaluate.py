@@ -14,7 +14,8 @@ from factorwind.errors import FactorwindError, FlightLogWarning, VehicleError
 NAME = "evaluate"
 HELP = "compare wind estimates with the true wind (RMSE, NEES, σ coverage, plot)"
 DESCRIPTION = (
-    "RMSE per axis (N, E, D), horizontal speed and direction error, vertical error, NEES and the "
+    "RMSE per axis (N, E, D), horizontal speed and direction error, vertical error, horizontal NEES (2 ideal) "
+    "and 3-D NEES (3 ideal) with the full covariance, and the "
     "fraction of errors inside the 1σ and 2σ bounds, for each estimate topic of ESTIMATE.mcap "
     "against /wind/truth of the truth flight."
 )

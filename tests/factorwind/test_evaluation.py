@@ -44,3 +44,29 @@ def test_a_short_truth_and_a_lone_huge_nees():
     assert reasons[1] == "NEES 120 (3 ideal) agrees"
     assert truth_mismatch({}, {}, (0, 10), (0, 10), 120.0) == [
         "NEES 120 against 3 ideal: is the truth from the estimated flight?"]
+
+
+def _errors_with(cov_true, n=4000, seed=3):
+    rng = np.random.default_rng(seed)
+    return rng.multivariate_normal(np.zeros(3), cov_true, size=n)
+
+
+def test_nees_sees_a_wrong_correlation_that_per_axis_coverage_does_not():
+    from factorwind.evaluation import format_table, metrics
+
+    t = np.arange(4000) * 0.1
+    # the errors are anti-correlated N/E (e_N ≈ −e_E); the reported covariance claims they are correlated
+    true_cov = np.array([[0.04, -0.038, 0], [-0.038, 0.04, 0], [0, 0, 0.25]])
+    reported = np.array([[0.04, 0.038, 0], [0.038, 0.04, 0], [0, 0, 0.25]])
+    e = _errors_with(true_cov)
+    truth = np.zeros((len(t), 3)) + [3.0, -1.0, 0.0]
+    m = metrics(t, truth + e, np.tile(reported, (len(t), 1, 1)), t, truth, skip=0.0)
+    assert min(m["coverage_2sigma"]) > 0.93  # every axis alone looks right
+    assert m["nees_horizontal"] > 10 and m["nees"] > 10  # the N/E combination is far off
+    assert 0.8 < m["nees_vertical"] < 1.2
+    honest = metrics(t, truth + e, np.tile(true_cov, (len(t), 1, 1)), t, truth, skip=0.0)
+    assert 1.8 < honest["nees_horizontal"] < 2.2 and 2.7 < honest["nees"] < 3.3
+    table = format_table({"/wind/estimate": m})
+    assert "NEES h" in table and "3-D" in table
+    row = table.splitlines()[2].split()
+    assert f"{m['nees_horizontal']:.2f}" in row and f"{m['nees']:.2f}" in row
