@@ -172,6 +172,16 @@ class CalibrationSettings:
     power_gain_floor: float = setting(0.01, unit="1", check=_NONNEG,
                                       meaning="systematic accuracy of the power model as a gain, added to the "
                                       "estimated gains' sigma and to the vertical's consider term")
+    model_drag_scale_sigma: float = setting(0.3, unit="1", check=_NONNEG,
+                                            meaning="without a calibration file: sigma of the vehicle file's "
+                                            "linear-drag scale per body axis, a consider parameter (0: not "
+                                            "considered)")
+    model_drag_area_sigma: float = setting(0.02, unit="m^2", check=_NONNEG,
+                                           meaning="without a calibration file: sigma of the airframe's quadratic "
+                                           "drag area C_D S per body axis, a consider parameter")
+    model_fm_sigma: float = setting(0.1, unit="1", check=_NONNEG,
+                                    meaning="without a calibration file: relative sigma of the figure of merit, "
+                                    "common to all rotors, a consider parameter of the vertical")
     hold_power_gains: bool = setting(True, unit="", check=Check("bool"),
                                      meaning="smoothing holds the gains where the gain pass (or the online pass) "
                                      "put them")

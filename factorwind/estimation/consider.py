@@ -82,18 +82,21 @@ def thrust(wind: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle:
     return force_covariance(wind, inputs, vehicle, np.diag([0.0, 0.0, sigma_f**2])), sigma_f
 
 
-def vertical(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle
-             ) -> tuple[np.ndarray, float]:
+def vertical(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle,
+             common_gain_sigma: float | None = None) -> tuple[np.ndarray, float]:
     """What the power factors take as known, added to each interval's vertical variance.
 
     * An unestimated common power gain (σ_g = power_gain_sigma / √n for independent rotors; the
       estimated gains' ``power_gain_floor`` otherwise) moves the vertical wind by
-      Δw_z = −ΣP / Σ∂P/∂w_z · Δg, alike for every sample of an interval.
+      Δw_z = −ΣP / Σ∂P/∂w_z · Δg, alike for every sample of an interval; ``common_gain_sigma``, when
+      given, is the least σ_g (an uncalibrated vehicle's figure of merit, one error common to all rotors).
     * Vertical-only power factors take the horizontal wind as known; its covariance Σ_h (from
       ``cov``) moves the vertical by Δw_z = −(Σ∂P/∂w_h / Σ∂P/∂w_z) Δw_h.
     """
     c = cfg.calibration
     sigma_g = c.power_gain_sigma / np.sqrt(vehicle.n_rotors) if "power_gain" not in c.states else c.power_gain_floor
+    if common_gain_sigma is not None:
+        sigma_g = max(sigma_g, common_gain_sigma)
     out = np.zeros((len(wind), 3, 3))
     for k, block in enumerate(inputs.power):
         if block is None or not np.all(np.isfinite(wind[k])):
@@ -112,9 +115,10 @@ def vertical(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: Estima
 
 
 def add_considers(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle, *,
-                  force_bias_estimated: bool
+                  force_bias_estimated: bool, common_gain_sigma: float | None = None
                   ) -> tuple[np.ndarray, ConsiderSigmas]:
-    """The covariance with every consider parameter that applies added, and their σ."""
+    """The covariance with every consider parameter that applies added, and their σ (``common_gain_sigma``:
+    see :func:`vertical`)."""
     cov = cov.copy()
     sigmas = ConsiderSigmas()
     if not force_bias_estimated:
@@ -122,7 +126,7 @@ def add_considers(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: E
         if extra is not None:
             cov += extra
     if "power" in cfg.sources:
-        extra, sigmas.common_gain = vertical(wind, cov, inputs, cfg, vehicle)
+        extra, sigmas.common_gain = vertical(wind, cov, inputs, cfg, vehicle, common_gain_sigma)
     else:
         extra, sigmas.thrust = thrust(wind, inputs, cfg, vehicle)
     if extra is not None:

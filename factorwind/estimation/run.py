@@ -19,10 +19,10 @@ from factors.momentum import NORMAL, VORTEX_RING, WINDMILL
 from factors.power_factor import operating_states
 from factorwind.errors import EstimationError
 from factorwind.estimation.config import EstimatorConfig
-from factorwind.estimation.consider import add_considers
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.measurements import build_inputs
+from factorwind.estimation.model_uncertainty import all_considers
 from factorwind.estimation.online import run_online
 from factorwind.estimation.series import WindSeries
 from factorwind.estimation.smoothing import smooth_in_passes
@@ -128,8 +128,9 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
         wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, cfg, calibration, builder, bar,
                                                          summary)
         summary.solve_seconds = time.perf_counter() - tic
-        cov, summary.considered = add_considers(wind, cov, inputs, cfg, vehicle,
-                                                force_bias_estimated=builder.chains.force_bias)
+        cov, summary.considered, summary.model = all_considers(
+            wind, cov, inputs, cfg, vehicle, calibrated=calibration is not None,
+            force_bias_estimated=builder.chains.force_bias)
     except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError; the considers are numpy only
         raise graph_error(exc) from None
     finally:

@@ -29,10 +29,10 @@ import numpy as np
 
 from factorwind.errors import EstimationError
 from factorwind.estimation.config import EstimatorConfig
-from factorwind.estimation.consider import add_considers
 from factorwind.estimation.drag_models import DRAG_MODELS
 from factorwind.estimation.graph import Chains, GraphBuilder
 from factorwind.estimation.measurements import build_inputs, power_filter_delay
+from factorwind.estimation.model_uncertainty import all_considers
 from factorwind.estimation.online import new_fixed_lag_smoother, online_step
 from factorwind.estimation.solver_errors import graph_error
 from factorwind.estimation.symbols import WIND, Chain
@@ -225,8 +225,9 @@ class OnlineEstimator:
         builder = GraphBuilder(inputs, cfg, self.vehicle, k0=k, t0=self._t0, chains=self._chains)
         est, _ = online_step(self._smoother, builder, 0, self._latest)
         wind = est.atVector(WIND.key(k))[None, :]
-        cov, _ = add_considers(wind, self._smoother.marginalCovariance(WIND.key(k))[None, :, :], inputs, cfg,
-                               self.vehicle, force_bias_estimated=self._chains.force_bias)
+        cov, _, _ = all_considers(wind, self._smoother.marginalCovariance(WIND.key(k))[None, :, :], inputs, cfg,
+                                  self.vehicle, calibrated=self.calibration is not None,
+                                  force_bias_estimated=self._chains.force_bias)
         self.latest = Estimate(float(inputs.t_mid[0]), wind[0].copy(), cov[0].copy())
         return self.latest
 

@@ -14,6 +14,7 @@ from typing import Any
 from factorwind.estimation.calibration_report import CalibrationState
 from factorwind.estimation.consider import ConsiderSigmas
 from factorwind.estimation.inputs import InputCounts
+from factorwind.estimation.model_uncertainty import ModelSigmas
 
 
 @dataclass
@@ -71,7 +72,8 @@ class GainPass:
 class GraphSummary(RunSummary):
     """The factor graph's summary: ``sources``; the online ``latency_seconds`` (s from an estimate's stamp
     to the data it needs) or the smoother's ``iterations``; sample counts; failed factor evaluations; the
-    last epoch's calibration states; the consider parameters' σ; notes."""
+    last epoch's calibration states; the consider parameters' σ; ``model``: the vehicle file's model σ
+    considered when no calibration file was given (None: calibrated); notes."""
 
     sources: tuple[str, ...] = ()
     latency_seconds: float | None = None
@@ -82,6 +84,7 @@ class GraphSummary(RunSummary):
     calibration: dict[str, CalibrationState] = field(default_factory=dict)
     gain_pass: GainPass | None = None
     considered: ConsiderSigmas = field(default_factory=ConsiderSigmas)
+    model: ModelSigmas | None = None
     notes: list[str] = field(default_factory=list)
 
 
@@ -118,6 +121,8 @@ def report_lines(s: RunSummary) -> list[str]:
     if s.gain_pass is not None:
         lines.append(f"    (power gains from a whole-flight pass at an ESC low-pass of {s.gain_pass.esc_cutoff:g} Hz, "
                      "held there in the final smoothing)")
+    if s.model is not None:
+        lines.append(f"  {s.model.describe()}")
     for note in s.notes:
         lines.append(f"  note: {note}")
     if s.factor_failures:

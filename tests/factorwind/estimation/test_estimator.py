@@ -6,9 +6,14 @@ from synthetic import make_flight
 
 from factorwind.errors import EstimationError
 from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
+from factorwind.estimation.config import CalibrationSettings
 from factorwind.vehicle import bundled_vehicle
 
 NOISE = SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01)
+# the synthetic flights follow the vehicle file's models exactly: a vehicle as good as calibrated, whose
+# model errors (considered by default without a calibration file; test_model_uncertainty.py) are zero
+EXACT_MODEL = {"model_drag_scale_sigma": 0.0, "model_drag_area_sigma": 0.0, "model_fm_sigma": 0.0}
+KNOWN = CalibrationSettings(**EXACT_MODEL)
 HEXA = bundled_vehicle("tomic2016-hexa")
 
 
@@ -30,7 +35,8 @@ def _errors(series, truth=wind_fn, skip=2.0):
 # changes smoothly at up to 0.2 m/s², faster than the default walk (0.2 m/s/√s) expects and too
 # smoothly for the Huber tails to take it up: the walk is set to match it, as a user would.
 EXACT_FM = {"noise": NOISE, "calibration.states": ("force_bias",), "calibration.power_gain_sigma": 0.0,
-            "wind.q_horizontal": 0.6, "wind.q_vertical": 0.6}
+            "wind.q_horizontal": 0.6, "wind.q_vertical": 0.6,
+            **{f"calibration.{k}": v for k, v in EXACT_MODEL.items()}}
 
 
 def config(**top):
@@ -54,15 +60,15 @@ def test_estimates_the_wind_with_covering_sigma(flight, method):
 @pytest.mark.parametrize("method", ["online", "smooth"])
 def test_figure_of_merit_uncertainty_widens_the_vertical_sigma(flight, method):
     # the unestimated common power gain enters the vertical covariance (a consider parameter)
-    s = estimate(flight, method=method, config=EstimatorConfig(noise=NOISE))
-    known = estimate(flight, method=method,
-                     config=EstimatorConfig(noise=NOISE).with_(calibration={"power_gain_sigma": 0.0}))
+    base = EstimatorConfig(noise=NOISE, calibration=KNOWN)
+    s = estimate(flight, method=method, config=base)
+    known = estimate(flight, method=method, config=base.with_(calibration={"power_gain_sigma": 0.0}))
     err, sig = _errors(s)
     assert np.median(sig[:, 2]) > 1.1 * np.median(_errors(known)[1][:, 2])
     assert np.mean(np.abs(err[:, 2]) < 2 * sig[:, 2]) > 0.9
     np.testing.assert_allclose(s.wind, known.wind)  # the estimate itself is the same
     # with power-gain states the vertical σ grows too, by estimating them
-    gains = EstimatorConfig(noise=NOISE).with_(calibration={"states": ("force_bias", "power_gain")})
+    gains = base.with_(calibration={"states": ("force_bias", "power_gain")})
     g = estimate(flight, method=method, config=gains)
     assert np.mean(np.abs(_errors(g)[0][:, 2]) < 2 * _errors(g)[1][:, 2]) > 0.9
     # estimated gains keep the power model's systematic error (power_gain_floor) in their σ
@@ -86,7 +92,7 @@ def test_power_adds_vertical_information_to_drag(flight):
 
 def test_power_only_without_yaw_reports_a_large_horizontal_sigma(flight):
     still = make_flight(HEXA, lambda t: np.c_[3 + 0 * t, 0 * t, 0 * t], duration=12.0, yaw_rate=0.0, tilt=0.0, seed=2)
-    cfg = EstimatorConfig(noise=NOISE, sources=("power",))
+    cfg = EstimatorConfig(noise=NOISE, calibration=KNOWN, sources=("power",))
     s = estimate(still, method="smooth", config=cfg)
     _, sig = _errors(s)
     yawing = estimate(flight, method="smooth", config=cfg)
@@ -109,7 +115,7 @@ def test_gap_widens_the_covariance_and_does_not_crash(flight):
     cut_imu = (flight.imu.t > 10) & (flight.imu.t < 13)
     for name in ("t", "accel", "gyro"):
         setattr(f.imu, name, getattr(flight.imu, name)[~cut_imu])
-    s = estimate(f, method="online", config=EstimatorConfig(noise=NOISE))
+    s = estimate(f, method="online", config=EstimatorConfig(noise=NOISE, calibration=KNOWN))
     # stamps are interval middles; online, power samples move back by the ESC filter's delay (0.11 s),
     # so the last interval of the gap already holds samples from after it
     inside = (s.t > 12.0) & (s.t < 12.7)
@@ -121,7 +127,8 @@ def test_gap_widens_the_covariance_and_does_not_crash(flight):
 def test_vortex_ring_samples_are_counted_and_excluded():
     # a hovering hexacopter in a 6 m/s updraft puts its rotors deep in the VRS
     vrs = make_flight(HEXA, lambda t: np.c_[0 * t, 0 * t, -6.0 + 0 * t], duration=5.0, seed=3)
-    s = estimate(vrs, method="smooth", config=EstimatorConfig(noise=NOISE, sources=("power", "drag")))
+    s = estimate(vrs, method="smooth",
+                 config=EstimatorConfig(noise=NOISE, calibration=KNOWN, sources=("power", "drag")))
     assert s.summary.power.vortex_ring > 0.9 * s.summary.power.samples
     assert np.all(np.isfinite(s.wind))
 
@@ -141,22 +148,23 @@ def test_missing_esc_for_power_is_one_clear_error(flight):
 
 def test_force_bias_is_not_estimated_without_heading_change():
     still = make_flight(HEXA, wind_fn, duration=8.0, yaw_rate=0.0, seed=3)
-    s = estimate(still, method="online", config=EstimatorConfig(noise=NOISE))
+    s = estimate(still, method="online", config=EstimatorConfig(noise=NOISE, calibration=KNOWN))
     assert "force_bias" not in s.summary.calibration
     assert any("heading spans only" in n for n in s.summary.notes)
     turning = make_flight(HEXA, wind_fn, duration=8.0, yaw_rate=0.5, seed=3)
-    s = estimate(turning, method="online", config=EstimatorConfig(noise=NOISE))
+    s = estimate(turning, method="online", config=EstimatorConfig(noise=NOISE, calibration=KNOWN))
     assert "force_bias" in s.summary.calibration and not s.summary.notes
-    forced = EstimatorConfig(noise=NOISE).with_(calibration={"force_bias_min_heading_range": 0.0})
+    forced = EstimatorConfig(noise=NOISE, calibration=KNOWN).with_(calibration={"force_bias_min_heading_range": 0.0})
     assert "force_bias" in estimate(still, method="online", config=forced).summary.calibration
 
 
 def test_unestimated_force_bias_widens_the_horizontal_sigma():
     # a consider parameter: the bias the state would carry still moves the wind, alike at every interval
     still = make_flight(HEXA, wind_fn, duration=8.0, yaw_rate=0.0, seed=3)
-    skipped = estimate(still, method="smooth", config=EstimatorConfig(noise=NOISE))
+    skipped = estimate(still, method="smooth", config=EstimatorConfig(noise=NOISE, calibration=KNOWN))
     ignored = estimate(still, method="smooth",
-                       config=EstimatorConfig(noise=NOISE).with_(calibration={"accel_bias_sigma": 0.0}))
+                       config=EstimatorConfig(noise=NOISE, calibration=KNOWN).with_(
+                           calibration={"accel_bias_sigma": 0.0}))
     np.testing.assert_allclose(skipped.wind, ignored.wind)
     h_skipped = np.median(skipped.sigma[:, :2])
     assert h_skipped > 1.5 * np.median(ignored.sigma[:, :2])
@@ -209,7 +217,7 @@ def test_drag_alone_reports_the_vertical_as_barely_determined(flight):
 @pytest.mark.parametrize("method", ["online", "smooth"])
 def test_an_unsolvable_graph_is_one_clear_error(flight, method):
     # a power-gain walk 1e-9 against a prior σ of 0.2: GTSAM's IndeterminateLinearSystemException, named
-    cfg = EstimatorConfig(noise=NOISE).with_(calibration=dict(
+    cfg = EstimatorConfig(noise=NOISE, calibration=KNOWN).with_(calibration=dict(
         states=("force_bias", "drag", "power_gain"), power_gain_sigma=0.2, hold_power_gains=False,
         power_gain_walk=1e-9, power_gain_common_walk=1e-10))
     with pytest.raises(EstimationError, match="indeterminate near the .* walk so small") as info:

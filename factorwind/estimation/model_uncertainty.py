@@ -1,0 +1,121 @@
+"""Uncalibrated means uncertain: the vehicle file's model errors as consider parameters of the wind.
+
+Without a calibration file the drag model and the figure of merit are the
+vehicle file's nominal figures, which no flight has checked.  Their errors are
+one per flight (a drag scale that is 20 % off stays 20 % off), so they do not
+average out over samples; each becomes a consider parameter whose covariance
+is added to every wind sample's:
+
+* the linear-drag scale s per body axis (σ ``calibration.model_drag_scale_sigma``),
+  and the airframe's quadratic drag c = ½ρ C_D S per body axis, which a vehicle
+  file usually leaves out (σ of C_D S ``calibration.model_drag_area_sigma`` m²):
+  through the drag residual, Δw = −J_W⁻¹ J_θ Δθ at the estimate (J_θ = ∂r/∂[s, c],
+  body FRD N per parameter; J_W = ∂r/∂W);
+* the figure of merit's error common to all rotors (σ ``calibration.model_fm_sigma``),
+  which replaces the per-rotor-average σ in the vertical's consider term
+  (:func:`factorwind.estimation.consider.vertical`).
+
+States the graph estimates (``calibration.states`` ``drag`` or ``power_gain``)
+carry their own uncertainty and are not considered again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from factors.drag_factor import drag_residual_with_parameters
+from factorwind.estimation.config import EstimatorConfig
+from factorwind.estimation.consider import ConsiderSigmas, add_considers
+from factorwind.estimation.drag_models import DRAG_MODELS
+from factorwind.estimation.inputs import GraphInputs
+
+if TYPE_CHECKING:
+    from factorwind.vehicle import Vehicle
+
+NOTE = "uncalibrated: σ includes model uncertainty"
+
+
+@dataclass
+class ModelSigmas:
+    """The vehicle-file σ considered in an uncalibrated run (None: not considered): linear-drag scale (1),
+    quadratic drag area C_D S (m²), common figure of merit (relative, 1)."""
+
+    drag_scale: float | None = None
+    drag_area: float | None = None
+    figure_of_merit: float | None = None
+
+    def describe(self) -> str:
+        """One line: which model errors the σ includes."""
+        parts = []
+        if self.drag_scale is not None:
+            parts.append(f"linear drag ±{100 * self.drag_scale:.0f} %")
+        if self.drag_area is not None:
+            parts.append(f"quadratic drag C_D S ±{self.drag_area:.3g} m²")
+        if self.figure_of_merit is not None:
+            parts.append(f"figure of merit ±{100 * self.figure_of_merit:.0f} % common to all rotors")
+        return NOTE + (" (" + ", ".join(parts) + ", one error per flight)" if parts else "")
+
+
+def drag_parameter_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle, sigma_scale: float,
+                              sigma_coef: float) -> np.ndarray:
+    """(K,3,3) (m/s)²: independent errors of the linear-drag scale (σ ``sigma_scale`` per body axis) and the
+    quadratic coefficient (σ ``sigma_coef`` N s²/m² per body axis), one for the whole flight, through each
+    drag interval's residual at the estimate ``wind`` (K,3) NED m/s."""
+    d, K = inputs.drag, len(wind)
+    out = np.zeros((K, 3, 3))
+    if d is None:
+        return out
+    cov_theta = np.diag([sigma_scale**2] * 3 + [sigma_coef**2] * 3)
+    quad = vehicle.quadratic_drag_coefficient
+    force = d.force if d.force is not None else np.zeros((K, 3))
+    for k in np.flatnonzero(d.ok):
+        if not np.all(np.isfinite(wind[k])):
+            continue
+        _, J, Jp = drag_residual_with_parameters(wind[k], np.zeros(3), np.ones(3), quad, d.A[k], d.b[k], force[k],
+                                                 d.R_bn[k], d.velocity[k])
+        try:
+            M = np.linalg.solve(J, Jp)
+        except np.linalg.LinAlgError:
+            continue
+        out[k] = M @ cov_theta @ M.T
+    return out
+
+
+def applies(cfg: EstimatorConfig, calibrated: bool) -> bool:
+    """Whether the run considers the vehicle file's model errors: no calibration file, and some σ above zero."""
+    c = cfg.calibration
+    return not calibrated and (c.model_drag_scale_sigma > 0 or c.model_drag_area_sigma > 0 or c.model_fm_sigma > 0)
+
+
+def model_covariance(wind: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle
+                     ) -> tuple[np.ndarray, ModelSigmas]:
+    """The drag model's share (K,3,3) (m/s)² and the σ considered; the figure of merit's share is the
+    vertical consider's, with ``ModelSigmas.figure_of_merit`` as its common σ."""
+    c, sigmas = cfg.calibration, ModelSigmas()
+    out = np.zeros((len(wind), 3, 3))
+    drag_free = inputs.drag is not None and DRAG_MODELS[cfg.drag.model].force_model and "drag" not in c.states
+    if drag_free and (c.model_drag_scale_sigma > 0 or c.model_drag_area_sigma > 0):
+        sigma_coef = 0.5 * vehicle.air_density * c.model_drag_area_sigma
+        out = drag_parameter_covariance(wind, inputs, vehicle, c.model_drag_scale_sigma, sigma_coef)
+        sigmas.drag_scale = c.model_drag_scale_sigma or None
+        sigmas.drag_area = c.model_drag_area_sigma or None
+    if "power" in cfg.sources and "power_gain" not in c.states and c.model_fm_sigma > 0:
+        sigmas.figure_of_merit = c.model_fm_sigma
+    return out, sigmas
+
+
+def all_considers(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle, *,
+                  calibrated: bool, force_bias_estimated: bool
+                  ) -> tuple[np.ndarray, ConsiderSigmas, ModelSigmas | None]:
+    """The wind covariance with the vehicle file's model errors (uncalibrated runs only) and then every
+    consider parameter of :mod:`.consider` added; their σ, and the model σ (None: calibrated)."""
+    model, common_gain = None, None
+    if applies(cfg, calibrated):
+        extra, model = model_covariance(wind, inputs, cfg, vehicle)
+        cov, common_gain = cov + extra, model.figure_of_merit
+    cov, sigmas = add_considers(wind, cov, inputs, cfg, vehicle, force_bias_estimated=force_bias_estimated,
+                                common_gain_sigma=common_gain)
+    return cov, sigmas, model

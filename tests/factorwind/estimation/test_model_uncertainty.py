@@ -1,0 +1,75 @@
+"""Uncalibrated means uncertain: the vehicle file's model errors enter the wind covariance."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from synthetic import make_flight
+
+from factorwind.calibration.model import Calibration
+from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
+from factorwind.estimation.model_uncertainty import NOTE
+from factorwind.estimation.summary import report_lines
+from factorwind.vehicle import bundled_vehicle
+
+NOISE = SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01)
+HEXA = bundled_vehicle("tomic2016-hexa")
+OFF = {"calibration.model_drag_scale_sigma": 0.0, "calibration.model_drag_area_sigma": 0.0,
+       "calibration.model_fm_sigma": 0.0}
+
+
+def wind_fn(t):
+    return np.c_[4 + 0 * t, -2.5 + 0 * t, 0.3 + 0 * t]
+
+
+@pytest.fixture(scope="module")
+def draggy():
+    """A hexacopter whose true linear drag is 30 % above its vehicle file's (1σ of the default prior)."""
+    true = replace(HEXA, drag=replace(HEXA.drag, linear=1.3 * np.asarray(HEXA.drag.linear)))
+    return make_flight(true, wind_fn, duration=20.0, seed=5)
+
+
+def _horizontal(s, skip=3.0):
+    keep = s.t > skip
+    err = s.wind[keep] - wind_fn(s.t[keep])
+    return err[:, :2], s.sigma[keep][:, :2]
+
+
+@pytest.mark.parametrize("method", ["online", "smooth"])
+def test_a_drag_scale_off_by_its_sigma_is_covered_only_with_the_model_uncertainty(draggy, method):
+    cfg = EstimatorConfig(noise=NOISE)
+    s = estimate(draggy, method=method, config=cfg, vehicle=HEXA)
+    blind = estimate(draggy, method=method, config=cfg.with_settings(OFF), vehicle=HEXA)
+    np.testing.assert_allclose(s.wind, blind.wind)  # considers change the σ, never the estimate
+    err, sig = _horizontal(s)
+    err_b, sig_b = _horizontal(blind)
+    # the wind is under-read by the drag scale's error: ~30 % of the airspeed (4.7 m/s here)
+    assert np.sqrt(np.mean(np.sum(err**2, axis=1))) > 0.6
+    assert np.mean(np.abs(err_b) < 2 * sig_b) < 0.5  # the file taken as exact: overconfident
+    assert np.all(np.mean(np.abs(err) < 2 * sig, axis=0) > 0.9)
+    assert np.all(np.median(sig, axis=0) < 3 * np.sqrt(np.mean(err**2, axis=0)))  # wide enough, not unbounded
+    assert s.summary.model is not None and s.summary.model.drag_scale == 0.3
+    assert blind.summary.model is None
+
+
+def test_the_summary_and_the_report_say_uncalibrated(draggy):
+    s = estimate(draggy, method="online", config=EstimatorConfig(noise=NOISE), vehicle=HEXA)
+    assert s.summary.to_dict()["model"] == {"drag_scale": 0.3, "drag_area": 0.02, "figure_of_merit": 0.1}
+    line = next(x for x in report_lines(s.summary) if NOTE in x)
+    assert "linear drag ±30 %" in line and "figure of merit ±10 %" in line
+
+
+def test_estimated_drag_parameters_are_not_considered_again(draggy):
+    cfg = EstimatorConfig(noise=NOISE).with_settings({"calibration.states": ("force_bias", "drag")})
+    s = estimate(draggy, method="online", config=cfg, vehicle=HEXA)
+    assert s.summary.model is not None and s.summary.model.drag_scale is None
+
+
+def test_a_calibrated_run_is_unchanged(draggy):
+    cal = Calibration(vehicle=HEXA.name, n_rotors=HEXA.n_rotors)  # fits nothing: the file's figures stay
+    cfg = EstimatorConfig(noise=NOISE)
+    s = estimate(draggy, method="online", config=cfg, vehicle=HEXA, calibration=cal)
+    blind = estimate(draggy, method="online", config=cfg.with_settings(OFF), vehicle=HEXA, calibration=cal)
+    assert s.summary.model is None
+    np.testing.assert_array_equal(s.covariance, blind.covariance)
+    assert not any(NOTE in x for x in report_lines(s.summary))
