@@ -7,7 +7,7 @@ Simulates 160 s ``paper-validation`` flights (the simulator's default mismatch: 
 airframe drag, figure-of-merit drift, IMU biases), estimates each online and smoothed with the
 default settings and no calibration file (so the vehicle file's model uncertainty is considered),
 and prints per seed the horizontal RMSE (m/s), the per-axis 2σ coverage, the horizontal and 3-D
-NEES, and at the end how many seeds reach coverage >= 0.90 on every axis.
+NEES, the median σ per axis, and at the end how many seeds reach coverage >= 0.90 on every axis.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def _run(seed: int) -> dict:
         s = estimate(flight, method=method, config=cfg)
         m = metrics(s.t, s.wind, s.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5.0)
         out[method] = dict(h=m["rmse_horizontal"], v=m["rmse"][2], cov=m["coverage_2sigma"],
-                           nees_h=m["nees_horizontal"], nees=m["nees"])
+                           nees_h=m["nees_horizontal"], nees=m["nees"], sig=m["sigma_median"])
     return out
 
 
@@ -51,13 +51,15 @@ def main() -> None:
     else:
         with mp.get_context("spawn").Pool(args.workers) as pool:
             rows = pool.map(_run, args.seeds)
-    print(f"{'seed':>4} {'method':<7} {'horiz':>6} {'vert':>6}  {'2σ cover N/E/D':>16} {'NEES h':>7} {'3-D':>6}")
+    print(f"{'seed':>4} {'method':<7} {'horiz':>6} {'vert':>6}  {'2σ cover N/E/D':>16} {'NEES h':>7} {'3-D':>6}  "
+          f"{'median σ N/E/D':>16}")
     for r in rows:
         for method in ("online", "smooth"):
             m = r[method]
             cov = "/".join(f"{c:.2f}" for c in m["cov"])
+            sig = "/".join(f"{x:.2f}" for x in m["sig"])
             print(f"{r['seed']:>4} {method:<7} {m['h']:>6.3f} {m['v']:>6.3f}  {cov:>16} {m['nees_h']:>7.2f} "
-                  f"{m['nees']:>6.2f}")
+                  f"{m['nees']:>6.2f}  {sig:>16}")
     for method in ("online", "smooth"):
         ok = sum(min(r[method]["cov"]) >= TARGET for r in rows)
         worst = min(min(r[method]["cov"]) for r in rows)

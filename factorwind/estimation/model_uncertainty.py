@@ -59,22 +59,23 @@ class ModelSigmas:
         return NOTE + (" (" + ", ".join(parts) + ", one error per flight)" if parts else "")
 
 
-def drag_parameter_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle, sigma_scale: float,
-                              sigma_coef: float) -> np.ndarray:
-    """(K,3,3) (m/s)²: independent errors of the linear-drag scale (σ ``sigma_scale`` per body axis) and the
-    quadratic coefficient (σ ``sigma_coef`` N s²/m² per body axis), one for the whole flight, through each
-    drag interval's residual at the estimate ``wind`` (K,3) NED m/s."""
+def drag_parameter_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle, cov_theta: np.ndarray,
+                              scale: np.ndarray | None = None, quad: np.ndarray | None = None) -> np.ndarray:
+    """(K,3,3) (m/s)²: errors of the drag parameters θ = [linear-drag scale per body axis (1), quadratic
+    coefficient per body axis (N s²/m²)] of covariance ``cov_theta`` (6×6), one for the whole flight, through
+    each drag interval's residual at the estimate ``wind`` (K,3) NED m/s and the parameters ``scale`` (default
+    1) and ``quad`` (default the vehicle file's)."""
     d, K = inputs.drag, len(wind)
     out = np.zeros((K, 3, 3))
     if d is None:
         return out
-    cov_theta = np.diag([sigma_scale**2] * 3 + [sigma_coef**2] * 3)
-    quad = vehicle.quadratic_drag_coefficient
+    scale = np.ones(3) if scale is None else np.asarray(scale, dtype=float)
+    quad = vehicle.quadratic_drag_coefficient if quad is None else np.asarray(quad, dtype=float)
     force = d.force if d.force is not None else np.zeros((K, 3))
     for k in np.flatnonzero(d.ok):
         if not np.all(np.isfinite(wind[k])):
             continue
-        _, J, Jp = drag_residual_with_parameters(wind[k], np.zeros(3), np.ones(3), quad, d.A[k], d.b[k], force[k],
+        _, J, Jp = drag_residual_with_parameters(wind[k], np.zeros(3), scale, quad, d.A[k], d.b[k], force[k],
                                                  d.R_bn[k], d.velocity[k])
         try:
             M = np.linalg.solve(J, Jp)
@@ -82,6 +83,12 @@ def drag_parameter_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Ve
             continue
         out[k] = M @ cov_theta @ M.T
     return out
+
+
+def drag_prior_covariance(sigma_scale: float, sigma_coef: float) -> np.ndarray:
+    """6×6 covariance of independent scale (σ ``sigma_scale``) and quadratic-coefficient (σ ``sigma_coef``
+    N s²/m²) errors per body axis."""
+    return np.diag([sigma_scale**2] * 3 + [sigma_coef**2] * 3)
 
 
 def applies(cfg: EstimatorConfig, calibrated: bool) -> bool:
@@ -99,7 +106,8 @@ def model_covariance(wind: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig
     drag_free = inputs.drag is not None and DRAG_MODELS[cfg.drag.model].force_model and "drag" not in c.states
     if drag_free and (c.model_drag_scale_sigma > 0 or c.model_drag_area_sigma > 0):
         sigma_coef = 0.5 * vehicle.air_density * c.model_drag_area_sigma
-        out = drag_parameter_covariance(wind, inputs, vehicle, c.model_drag_scale_sigma, sigma_coef)
+        out = drag_parameter_covariance(wind, inputs, vehicle, drag_prior_covariance(c.model_drag_scale_sigma,
+                                                                                     sigma_coef))
         sigmas.drag_scale = c.model_drag_scale_sigma or None
         sigmas.drag_area = c.model_drag_area_sigma or None
     if "power" in cfg.sources and "power_gain" not in c.states and c.model_fm_sigma > 0:

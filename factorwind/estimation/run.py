@@ -18,6 +18,12 @@ import numpy as np
 from factors.momentum import NORMAL, VORTEX_RING, WINDMILL
 from factors.power_factor import operating_states
 from factorwind.errors import EstimationError
+from factorwind.estimation.calibration_bounds import (
+    held_drag_covariance,
+    hold_note,
+    refused_drag,
+    undetermined_covariance,
+)
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.inputs import GraphInputs
@@ -100,6 +106,34 @@ def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: Gra
     return r.lagged, r.lagged_cov, r.update_seconds, r.calibration
 
 
+def _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar, summary: GraphSummary):
+    """:func:`_solve`, then (:mod:`.calibration_bounds`) solved again with the drag parameters held at the
+    prior when their estimate is out of bounds, and (smoothing) the prior σ of undetermined states added to
+    the covariance: (wind, covariance, update seconds or None, builder, notes)."""
+    builder = GraphBuilder(inputs, cfg, vehicle)
+    wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, cfg, calibration, builder, bar,
+                                                     summary)
+    notes = []
+    reasons = refused_drag(summary.calibration, vehicle)
+    if reasons:
+        held, refused = cfg.with_(calibration={"states": tuple(s for s in cfg.calibration.states if s != "drag")}), \
+            summary.calibration
+        builder = GraphBuilder(inputs, held, vehicle)
+        wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, held, calibration, builder, bar,
+                                                         summary)
+        cov = cov + held_drag_covariance(wind, inputs, vehicle, refused)
+        notes.append(hold_note(reasons))
+    # the smoother's states are the whole flight's; online, each estimate's marginal holds the states'
+    # uncertainty as it was then, and the last epoch's verdict says nothing about the earlier ones
+    extra, names = undetermined_covariance(wind, inputs, vehicle, summary.calibration) if method == "smooth" else \
+        (None, [])
+    if names:
+        cov = cov + extra
+        notes.append(f"self-calibration: {', '.join(names)} not determined by the data (σ above half the prior "
+                     "σ): the prior σ is included in the wind's")
+    return wind, cov, timings, builder, notes
+
+
 def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig | None = None,
              vehicle: Vehicle | None = None, calibration: Calibration | None = None,
              progress: bool = False) -> WindSeries:
@@ -124,9 +158,8 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
     bar = _progress(method, inputs, progress)
     try:
         tic = time.perf_counter()
-        builder = GraphBuilder(inputs, cfg, vehicle)
-        wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, cfg, calibration, builder, bar,
-                                                         summary)
+        wind, cov, timings, builder, notes = _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar,
+                                                            summary)
         summary.solve_seconds = time.perf_counter() - tic
         cov, summary.considered, summary.model = all_considers(
             wind, cov, inputs, cfg, vehicle, calibrated=calibration is not None,
@@ -138,7 +171,7 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
             bar.close()
     summary.power, summary.drag = power_counts(inputs, wind), drag_counts(inputs.counts)
     summary.factor_failures = builder.health.failures
-    summary.notes = [note] if note else []
+    summary.notes = ([note] if note else []) + notes
     if not np.all(np.isfinite(wind)):
         raise EstimationError("the estimate contains non-finite values; the data do not determine the wind")
     return WindSeries(method, inputs.t_mid, wind, cov, summary, update_seconds=timings)

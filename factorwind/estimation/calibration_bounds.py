@@ -1,0 +1,102 @@
+"""Self-calibration never hides what it could not determine.
+
+* An **undetermined** calibration state of a smoothed flight (σ at least half
+  its prior σ, see :mod:`.calibration_report`) traded with the wind: its value is whatever the
+  wind's prior and the walk left it at.  Its prior uncertainty is added to the
+  wind covariance as a consider parameter, one error for the whole flight:
+  the force bias through the drag residual (Δw = −J_W⁻¹ ΔF), the drag scale and
+  quadratic coefficient through ∂r/∂θ (Δw = −J_W⁻¹ J_θ Δθ, at the estimated θ).
+  Online, each estimate's marginal already holds the states' uncertainty at
+  its time, and the last epoch's verdict does not apply to earlier ones.
+* A drag-parameter estimate **outside physical bounds** (a scale or quadratic
+  coefficient below zero by more than ``NEGATIVE_SIGMAS`` of its σ, or beyond ``BOUND_SIGMAS`` prior σ from the prior
+  mean) is not believed: the run is made again with the drag parameters held
+  at their prior (the vehicle file's); their prior σ, widened to reach the
+  refused value, is considered, and ``summary.notes`` says which value was
+  refused and why.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from factorwind.estimation.calibration_report import CalibrationState
+from factorwind.estimation.consider import force_covariance
+from factorwind.estimation.inputs import GraphInputs
+from factorwind.estimation.model_uncertainty import drag_parameter_covariance
+
+if TYPE_CHECKING:
+    from factorwind.vehicle import Vehicle
+
+BOUND_SIGMAS = 3.0
+"""A drag parameter further than this many prior σ from its prior mean is refused."""
+NEGATIVE_SIGMAS = 2.0
+"""A drag parameter more than this many of its own σ below zero is refused as negative."""
+MIN_SCALE = 0.1
+"""The least drag scale a consider is linearised at."""
+AXES = ("x", "y", "z")
+
+
+def refused_drag(states: dict[str, CalibrationState], vehicle: Vehicle) -> list[str]:
+    """Why the estimated drag parameters cannot be believed (empty: they can)."""
+    out = []
+    means = {"drag_scale": np.ones(3), "drag_quadratic": vehicle.quadratic_drag_coefficient}
+    for name, mean in means.items():
+        c = states.get(name)
+        if c is None:
+            continue
+        for i, (v, e, p) in enumerate(zip(c.value, c.sigma, c.prior_sigma, strict=True)):
+            if v + NEGATIVE_SIGMAS * e < 0:  # within its own σ of zero it is noise, not a negative drag
+                out.append(f"{name} {AXES[i]} {v:.3g}±{e:.2g} is negative")
+            elif p > 0 and abs(v - mean[i]) > BOUND_SIGMAS * p:
+                out.append(f"{name} {AXES[i]} {v:.3g} is {abs(v - mean[i]) / p:.1f} prior σ from {mean[i]:.3g} "
+                           f"(bound {BOUND_SIGMAS:g})")
+    return out
+
+
+def hold_note(reasons: list[str]) -> str:
+    """The summary note of a run whose drag parameters were held at the prior."""
+    return ("self-calibration: drag parameters refused and held at the vehicle file's values, their uncertainty "
+            "(prior σ, or as far as the refused value) included in the wind's: " + "; ".join(reasons))
+
+
+def held_drag_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle,
+                         refused: dict[str, CalibrationState]) -> np.ndarray:
+    """(K,3,3) (m/s)² for a run that held the drag parameters at the prior after refusing the estimates
+    ``refused``: per component the prior σ, or the distance from the prior mean to the refused value when
+    that is larger (the data pointed there; the value is not believed, but it is not excluded either)."""
+    means = {"drag_scale": np.ones(3), "drag_quadratic": vehicle.quadratic_drag_coefficient}
+    sig = np.concatenate([np.maximum(np.asarray(refused[n].prior_sigma), np.abs(np.asarray(refused[n].value) - m))
+                          for n, m in means.items()])
+    # the airspeed goes as 1/s: a scale δ below the file's moves the wind by δ/(1 − δ) of the airspeed, more
+    # than the tangent's δ; that side is the one taken, so that a large refused δ is still covered
+    sig[:3] = sig[:3] / (1.0 - np.minimum(sig[:3], 1.0 - MIN_SCALE))
+    return drag_parameter_covariance(wind, inputs, vehicle, np.diag(sig**2))
+
+
+def undetermined_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle,
+                            states: dict[str, CalibrationState]) -> tuple[np.ndarray, list[str]]:
+    """(K,3,3) (m/s)²: the prior σ of every undetermined force-bias and drag-parameter component, and their
+    names (e.g. ``drag_scale x``)."""
+    out, names = np.zeros((len(wind), 3, 3)), []
+    bias = states.get("force_bias")
+    if bias is not None:
+        var = np.array([p**2 if not d else 0.0 for d, p in zip(bias.determined, bias.prior_sigma, strict=True)])
+        names += [f"force_bias {AXES[i]}" for i in np.flatnonzero(var)]
+        if var.any():
+            out += force_covariance(wind, inputs, vehicle, np.diag(var))
+    scale, quad = states.get("drag_scale"), states.get("drag_quadratic")
+    if scale is not None and quad is not None:
+        parts = (scale, quad)
+        var = np.array([p**2 if not d else 0.0 for c in parts for d, p in zip(c.determined, c.prior_sigma,
+                                                                              strict=True)])
+        names += [f"{n} {AXES[i % 3]}" for i, n in ((i, ("drag_scale", "drag_quadratic")[i // 3])
+                                                     for i in np.flatnonzero(var))]
+        if var.any():
+            # at the estimate, but within physical bounds: a negative coefficient (noise around zero) would
+            # cancel the drag and make the wind look far less determined than it is
+            out += drag_parameter_covariance(wind, inputs, vehicle, np.diag(var),
+                                             np.maximum(scale.value, MIN_SCALE), np.maximum(quad.value, 0.0))
+    return out, names
