@@ -95,6 +95,9 @@ class WindProcess:
     stationary_sigma: float = setting(5.0, unit="m/s", check=_POS,
                                       meaning="stationary sigma of the Gauss-Markov process")
     prior_sigma: float = setting(10.0, unit="m/s", check=_POS, meaning="prior sigma of the first wind state")
+    learn_intensity: bool = setting(False, unit="", check=Check("bool"),
+                                    meaning="replace q_horizontal by the maximum-likelihood walk density of the "
+                                    "whole flight's drag fixes (recorded flights; reported with its sigma)")
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.measurements import build_inputs
 from factorwind.estimation.model_uncertainty import all_considers
 from factorwind.estimation.online import run_online
+from factorwind.estimation.process_intensity import LearnedIntensity, learn_horizontal
 from factorwind.estimation.series import WindSeries
 from factorwind.estimation.smoothing import smooth_in_passes
 from factorwind.estimation.solver_errors import graph_error
@@ -106,6 +107,18 @@ def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: Gra
     return r.lagged, r.lagged_cov, r.update_seconds, r.calibration
 
 
+def _learned_walk(cfg: EstimatorConfig, inputs: GraphInputs, vehicle: Vehicle
+                  ) -> tuple[EstimatorConfig, LearnedIntensity | None]:
+    """With ``wind.learn_intensity``: the walk density learned from the whole flight in place of the set one
+    (kept when the maximum is at the upper end of the searched range)."""
+    if not cfg.wind.learn_intensity:
+        return cfg, None
+    learned = learn_horizontal(inputs, vehicle)
+    if learned is None or learned.bound == "upper":
+        return cfg, learned
+    return cfg.with_(wind={"q_horizontal": learned.q}), learned
+
+
 def _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar, summary: GraphSummary):
     """:func:`_solve`, then (:mod:`.calibration_bounds`) solved again with the drag parameters held at the
     prior when their estimate is out of bounds, and (smoothing) the prior σ of undetermined states added to
@@ -153,6 +166,7 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
         vehicle = calibration.apply(vehicle)
     tic = time.perf_counter()
     inputs = build_inputs(flight, vehicle, cfg, causal=(method != "smooth"), calibration=calibration)
+    cfg, learned = _learned_walk(cfg, inputs, vehicle)
     summary = GraphSummary(method, inputs.n_states, float(inputs.t_end[-1] - inputs.t_start[0]),
                            time.perf_counter() - tic, 0.0, sources=tuple(cfg.sources))
     bar = _progress(method, inputs, progress)
@@ -172,6 +186,7 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
     summary.power, summary.drag = power_counts(inputs, wind), drag_counts(inputs.counts)
     summary.factor_failures = builder.health.failures
     summary.notes = ([note] if note else []) + notes
+    summary.learned_walk = learned
     if not np.all(np.isfinite(wind)):
         raise EstimationError("the estimate contains non-finite values; the data do not determine the wind")
     return WindSeries(method, inputs.t_mid, wind, cov, summary, update_seconds=timings)

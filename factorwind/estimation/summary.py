@@ -15,6 +15,7 @@ from factorwind.estimation.calibration_report import CalibrationState
 from factorwind.estimation.consider import ConsiderSigmas
 from factorwind.estimation.inputs import InputCounts
 from factorwind.estimation.model_uncertainty import ModelSigmas
+from factorwind.estimation.process_intensity import LearnedIntensity
 
 
 @dataclass
@@ -73,7 +74,8 @@ class GraphSummary(RunSummary):
     """The factor graph's summary: ``sources``; the online ``latency_seconds`` (s from an estimate's stamp
     to the data it needs) or the smoother's ``iterations``; sample counts; failed factor evaluations; the
     last epoch's calibration states; the consider parameters' σ; ``model``: the vehicle file's model σ
-    considered when no calibration file was given (None: calibrated); notes."""
+    considered when no calibration file was given (None: calibrated); ``learned_walk``: the walk density
+    learned from the flight (``wind.learn_intensity``); notes."""
 
     sources: tuple[str, ...] = ()
     latency_seconds: float | None = None
@@ -85,6 +87,7 @@ class GraphSummary(RunSummary):
     gain_pass: GainPass | None = None
     considered: ConsiderSigmas = field(default_factory=ConsiderSigmas)
     model: ModelSigmas | None = None
+    learned_walk: LearnedIntensity | None = None
     notes: list[str] = field(default_factory=list)
 
 
@@ -123,6 +126,8 @@ def report_lines(s: RunSummary) -> list[str]:
                      "held there in the final smoothing)")
     if s.model is not None:
         lines.append(f"  {s.model.describe()}")
+    if s.learned_walk is not None:
+        lines.append(f"  {s.learned_walk.describe()}")
     for note in s.notes:
         lines.append(f"  note: {note}")
     if s.factor_failures:
