@@ -18,12 +18,19 @@ import numpy as np
 from factors.momentum import NORMAL, VORTEX_RING, WINDMILL
 from factors.power_factor import operating_states
 from factorwind.errors import EstimationError
+from factorwind.estimation.calibration_bounds import (
+    held_drag_covariance,
+    hold_note,
+    refused_drag,
+    undetermined_covariance,
+)
 from factorwind.estimation.config import EstimatorConfig
-from factorwind.estimation.consider import add_considers
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.measurements import build_inputs
+from factorwind.estimation.model_uncertainty import all_considers
 from factorwind.estimation.online import run_online
+from factorwind.estimation.process_intensity import LearnedIntensity, learn_horizontal
 from factorwind.estimation.series import WindSeries
 from factorwind.estimation.smoothing import smooth_in_passes
 from factorwind.estimation.solver_errors import graph_error
@@ -100,6 +107,46 @@ def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: Gra
     return r.lagged, r.lagged_cov, r.update_seconds, r.calibration
 
 
+def _learned_walk(cfg: EstimatorConfig, inputs: GraphInputs, vehicle: Vehicle
+                  ) -> tuple[EstimatorConfig, LearnedIntensity | None]:
+    """With ``wind.learn_intensity``: the walk density learned from the whole flight in place of the set one
+    (kept when the maximum is at the upper end of the searched range)."""
+    if not cfg.wind.learn_intensity:
+        return cfg, None
+    learned = learn_horizontal(inputs, vehicle)
+    if learned is None or learned.bound == "upper":
+        return cfg, learned
+    return cfg.with_(wind={"q_horizontal": learned.q}), learned
+
+
+def _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar, summary: GraphSummary):
+    """:func:`_solve`, then (:mod:`.calibration_bounds`) solved again with the drag parameters held at the
+    prior when their estimate is out of bounds, and (smoothing) the prior σ of undetermined states added to
+    the covariance: (wind, covariance, update seconds or None, builder, notes)."""
+    builder = GraphBuilder(inputs, cfg, vehicle)
+    wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, cfg, calibration, builder, bar,
+                                                     summary)
+    notes = []
+    reasons = refused_drag(summary.calibration, vehicle)
+    if reasons:
+        held, refused = cfg.with_(calibration={"states": tuple(s for s in cfg.calibration.states if s != "drag")}), \
+            summary.calibration
+        builder = GraphBuilder(inputs, held, vehicle)
+        wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, held, calibration, builder, bar,
+                                                         summary)
+        cov = cov + held_drag_covariance(wind, inputs, vehicle, refused)
+        notes.append(hold_note(reasons))
+    # the smoother's states are the whole flight's; online, each estimate's marginal holds the states'
+    # uncertainty as it was then, and the last epoch's verdict says nothing about the earlier ones
+    extra, names = undetermined_covariance(wind, inputs, vehicle, summary.calibration) if method == "smooth" else \
+        (None, [])
+    if names:
+        cov = cov + extra
+        notes.append(f"self-calibration: {', '.join(names)} not determined by the data (σ above half the prior "
+                     "σ): the prior σ is included in the wind's")
+    return wind, cov, timings, builder, notes
+
+
 def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig | None = None,
              vehicle: Vehicle | None = None, calibration: Calibration | None = None,
              progress: bool = False) -> WindSeries:
@@ -119,17 +166,18 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
         vehicle = calibration.apply(vehicle)
     tic = time.perf_counter()
     inputs = build_inputs(flight, vehicle, cfg, causal=(method != "smooth"), calibration=calibration)
+    cfg, learned = _learned_walk(cfg, inputs, vehicle)
     summary = GraphSummary(method, inputs.n_states, float(inputs.t_end[-1] - inputs.t_start[0]),
                            time.perf_counter() - tic, 0.0, sources=tuple(cfg.sources))
     bar = _progress(method, inputs, progress)
     try:
         tic = time.perf_counter()
-        builder = GraphBuilder(inputs, cfg, vehicle)
-        wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, cfg, calibration, builder, bar,
-                                                         summary)
+        wind, cov, timings, builder, notes = _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar,
+                                                            summary)
         summary.solve_seconds = time.perf_counter() - tic
-        cov, summary.considered = add_considers(wind, cov, inputs, cfg, vehicle,
-                                                force_bias_estimated=builder.chains.force_bias)
+        cov, summary.considered, summary.model = all_considers(
+            wind, cov, inputs, cfg, vehicle, calibrated=calibration is not None,
+            force_bias_estimated=builder.chains.force_bias)
     except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError; the considers are numpy only
         raise graph_error(exc) from None
     finally:
@@ -137,7 +185,8 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
             bar.close()
     summary.power, summary.drag = power_counts(inputs, wind), drag_counts(inputs.counts)
     summary.factor_failures = builder.health.failures
-    summary.notes = [note] if note else []
+    summary.notes = ([note] if note else []) + notes
+    summary.learned_walk = learned
     if not np.all(np.isfinite(wind)):
         raise EstimationError("the estimate contains non-finite values; the data do not determine the wind")
     return WindSeries(method, inputs.t_mid, wind, cov, summary, update_seconds=timings)
