@@ -107,9 +107,9 @@ def options_from_args(args):
 
 
 def run(args) -> int:
-    from factorwind.live.dialect import _pymavlink
+    from factorwind.live.dialect import import_pymavlink
 
-    _pymavlink()  # one line naming what to install when pymavlink is absent
+    import_pymavlink()  # one line naming what to install when pymavlink is absent
     from factorwind.live.session import LiveSession
 
     session = LiveSession(options_from_args(args), out=sys.stderr)

@@ -34,7 +34,8 @@ class LiveError(FactorwindError):
     """The live MAVLink path cannot run: a missing package, a bad connection string, a link error."""
 
 
-def _pymavlink():
+def import_pymavlink():
+    """(pymavlink, mavutil, mavgen, mavparse) with MAVLink 2 selected; one line naming what to install if absent."""
     os.environ.setdefault("MAVLINK20", "1")  # before mavutil is imported: it picks its wire protocol then
     try:
         import pymavlink
@@ -59,7 +60,7 @@ def mavlink() -> ModuleType:
     with _lock:
         if _module is not None:
             return _module
-        pymavlink, _, mavgen, mavparse = _pymavlink()
+        pymavlink, _, mavgen, mavparse = import_pymavlink()
         base = Path(pymavlink.__file__).parent / "dialects" / "v20" / "ardupilotmega.xml"
         if not base.is_file():
             raise LiveError(f"{base}: pymavlink's ardupilotmega.xml is missing; reinstall pymavlink")
@@ -111,7 +112,7 @@ def connect(url: str, *, source_system: int = 1, source_component: int = 191, in
     ``source_system`` / ``source_component`` stamp what this end sends (default: system 1, component 191,
     MAV_COMP_ID_ONBOARD_COMPUTER).  One-line :class:`LiveError` for a connection that cannot be opened.
     """
-    _, mavutil, _, _ = _pymavlink()
+    _, mavutil, _, _ = import_pymavlink()
     mod = mavlink()
     # mavutil builds a connection's parser from its module-level dialect
     mavutil.mavlink, mavutil.current_dialect = mod, NAME
