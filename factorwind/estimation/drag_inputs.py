@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from factorwind.errors import EstimationError
-from factorwind.estimation.inputs import DragInputs, GraphInputs, state_index
+from factorwind.estimation.inputs import DragInputs, GraphInputs
 from factorwind.signals.interpolation import gap_mask, pose_at
 from factorwind.signals.wrench import thrust_and_speed_sum
 
@@ -41,8 +41,11 @@ def _thrust_sigma(inputs: GraphInputs, thrust_t: np.ndarray, vehicle, cfg) -> np
     """(K,3) N: the thrust's error in the body-z force of each interval's mean."""
     n_states = inputs.n_states
     # thrust noise (rotor-speed noise through T ∝ ϖ²) averages over the interval's ESC samples only
-    n_esc = np.maximum(np.bincount(state_index(thrust_t, inputs.t_start[0], inputs.dt, n_states),
-                                   minlength=n_states), 1)
+    if inputs.origin is not None:  # a block of a longer flight: its neighbours' samples are theirs
+        t0, k0, last = inputs.origin
+        raw = np.floor((thrust_t - t0) / inputs.dt) - k0
+        thrust_t = thrust_t[((raw >= 0) | (k0 == 0)) & ((raw < n_states) | last)]
+    n_esc = np.maximum(np.bincount(inputs.interval_of(thrust_t), minlength=n_states), 1)
     thrust_hover = vehicle.weight / vehicle.n_rotors
     omega_hover = np.sqrt(thrust_hover / (vehicle.air_density * vehicle.diameters**4 * vehicle.c_t))
     sigma_thrust = np.sqrt(vehicle.n_rotors) * np.mean(2 * thrust_hover / omega_hover) * cfg.noise.rotor_speed
@@ -61,7 +64,7 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
     inputs.counts.thrust_source = thrust_source
     if cal is not None and cal.force_bias is not None:
         src_force = src_force - cal.force_bias
-    inside = (src_t >= inputs.t_start[0]) & (src_t < inputs.t_end[-1])
+    inside = inputs.inside(src_t)
     assert flight.pose is not None and (flight.esc is not None or flight.collective_thrust is not None)
     pose = pose_at(flight.pose, src_t, gyro_t=None, gyro=None)
     thrust_t = flight.esc.t if flight.esc is not None else flight.collective_thrust.t  # type: ignore[union-attr]
@@ -69,7 +72,7 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
     ok = inside & pose.valid & esc_ok & np.all(np.isfinite(src_force), axis=1)
     Kj = w_sum[:, None, None] * np.einsum("ij,nkj->nik", vehicle.drag.linear, pose.R_bn)  # D Σϖ Rᵀ
     cj = np.einsum("nij,nj->ni", Kj, pose.velocity)
-    k = state_index(src_t, inputs.t_start[0], inputs.dt, n_states)[ok]
+    k = inputs.interval_of(src_t)[ok]
     counts = np.bincount(k, minlength=n_states).astype(float)
     has = counts > 0
     safe = np.maximum(counts, 1.0)

@@ -57,6 +57,9 @@ class GraphInputs:
     esc_t: np.ndarray | None = None
     p_meas: np.ndarray | None = None  # (N, n) measured aerodynamic power, W, for plots
     power_delay: float = 0.0  # s, the causal ESC low-pass's group delay the power samples were binned back by
+    # a block of a longer flight's grid: (s, the time of global state 0; the block's first global state;
+    # whether the block ends the flight); samples are then binned as the whole flight's grid bins them
+    origin: tuple[float, int, bool] | None = None
 
     @property
     def n_states(self) -> int:
@@ -69,6 +72,23 @@ class GraphInputs:
     @property
     def t_end(self) -> np.ndarray:
         return self.t_start + self.dt
+
+    def interval_of(self, t: np.ndarray) -> np.ndarray:
+        """Index of the interval each time in ``t`` (s) falls in, clipped to 0..n_states−1 (as in the whole
+        flight's grid when the inputs are a block of it)."""
+        if self.origin is None:
+            return state_index(t, self.t_start[0], self.dt, self.n_states)
+        t0, k0, _ = self.origin
+        return np.clip(np.floor((t - t0) / self.dt).astype(int) - k0, 0, self.n_states - 1)
+
+    def inside(self, t: np.ndarray) -> np.ndarray:
+        """Whether each time in ``t`` (s) falls in one of the intervals (boundaries as the whole flight's)."""
+        if self.origin is None:
+            return (t >= self.t_start[0]) & (t < self.t_end[-1])
+        t0, k0, last = self.origin
+        raw = np.floor((t - t0) / self.dt) - k0
+        return ((t >= self.t_start[0]) if k0 == 0 else (raw >= 0)) & ((t < self.t_end[-1]) if last
+                                                                      else (raw < self.n_states))
 
     @property
     def has_power(self) -> bool:

@@ -56,12 +56,16 @@ def _check_topics(flight: Flight, vehicle: Vehicle, want_power: bool, want_drag:
 
 def build_inputs(flight: Flight, vehicle: Vehicle, config: EstimatorConfig, *, causal: bool,
                  calibration: Calibration | None = None,
-                 grid: tuple[float, int] | None = None) -> GraphInputs:
+                 grid: tuple[float, int] | None = None,
+                 block: tuple[float, int, int, bool] | None = None) -> GraphInputs:
     """Prepare the graph inputs for ``flight`` (a :class:`factorwind.flightlog.Flight`).
 
     ``grid`` (first interval's start, s; number of intervals) overrides the
     intervals the flight's spans imply: a streaming estimator builds one
-    interval at a time from a window of recent samples.
+    interval at a time from a window of recent samples.  ``block`` (time of
+    the whole flight's state 0, s; first state; number of states; whether it
+    ends the flight) makes the inputs a block of the whole flight's grid,
+    equal to its intervals there (a flight read in windows).
 
     ``vehicle`` carries the coefficients to use (a calibration already applied
     to it); ``calibration`` adds what a vehicle file cannot hold: the force
@@ -83,9 +87,13 @@ def build_inputs(flight: Flight, vehicle: Vehicle, config: EstimatorConfig, *, c
     n_states = int(np.floor((t1 - t0) / dt))
     if grid is not None:
         t0, n_states = float(grid[0]), int(grid[1])
+    k0 = 0
+    if block is not None:
+        t0, k0, n_states = float(block[0]), int(block[1]), int(block[2])
     if n_states < 1:
         raise EstimationError(f"{flight.path}: the flight is shorter than one wind-state interval ({dt:g} s)")
-    inputs = GraphInputs(t_start=t0 + dt * np.arange(n_states), dt=dt)
+    inputs = GraphInputs(t_start=t0 + dt * np.arange(k0, k0 + n_states), dt=dt,
+                         origin=None if block is None else (t0, k0, bool(block[3])))
     inputs.power = [None] * n_states
     if want_power:
         build_power(inputs, flight, vehicle, config, causal, calibration)

@@ -16,7 +16,7 @@ import numpy as np
 from factors import momentum, motor
 from factors.kinematics import rotor_air_velocity
 from factors.power_factor import PowerBlock
-from factorwind.estimation.inputs import GraphInputs, state_index
+from factorwind.estimation.inputs import GraphInputs
 from factorwind.signals.interpolation import gap_mask, pose_at
 from factorwind.signals.rotor_acceleration import derivative_noise_gain, lowpass, rotor_acceleration
 
@@ -51,7 +51,7 @@ def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Esti
     delay = power_filter_delay(pw.esc_cutoff, fs) if causal else 0.0
     inputs.power_delay = delay
     t_ref = t - delay
-    inside = (t_ref >= inputs.t_start[0]) & (t_ref < inputs.t_end[-1])
+    inside = inputs.inside(t_ref)
     # ϖ̇ takes the current's low-pass too: the current carries the rotor's inertial torque I_r ϖ̇, and
     # subtracting a less filtered ϖ̇ from a filtered current leaves a residual in every manoeuvre
     accel_cutoff = min(pw.rotor_accel_cutoff, pw.esc_cutoff)
@@ -89,7 +89,7 @@ def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Esti
     inputs.esc_t, inputs.p_meas = t, p_meas
     per_sample = dict(W2R=W2R, motion=motion, v_h=v_h, p=p_meas, area=np.broadcast_to(vehicle.areas, w.shape),
                       rotor=np.broadcast_to(np.arange(vehicle.n_rotors), w.shape), **noise)
-    k = state_index(t_ref, inputs.t_start[0], inputs.dt, inputs.n_states)
+    k = inputs.interval_of(t_ref)
     inputs.power = _blocks(k, valid, per_sample, inputs.n_states, vehicle, cfg)
     inputs.counts.power_samples = int(valid.sum())
     inputs.counts.power_invalid = int((inside[:, None] & ~valid).sum())

@@ -51,8 +51,14 @@ def _gate_force_bias(flight: Flight, cfg: EstimatorConfig) -> tuple[EstimatorCon
     c = cfg.calibration
     if "force_bias" not in c.states or not c.force_bias_min_heading_range or flight.pose is None:
         return cfg, None
-    spread = heading_range_deg(flight.pose)
-    if spread >= c.force_bias_min_heading_range:
+    return gate_force_bias(cfg, heading_range_deg(flight.pose))
+
+
+def gate_force_bias(cfg: EstimatorConfig, spread: float) -> tuple[EstimatorConfig, str | None]:
+    """``cfg`` without ``force_bias`` (and the note saying why) when the heading range ``spread`` (deg) is
+    below ``calibration.force_bias_min_heading_range``; else ``cfg`` and None."""
+    c = cfg.calibration
+    if "force_bias" not in c.states or not c.force_bias_min_heading_range or spread >= c.force_bias_min_heading_range:
         return cfg, None
     # a body-fixed force and a steady wind look alike unless the body turns; estimated anyway,
     # the bias is pushed around by model errors

@@ -1,0 +1,300 @@
+"""The ``online`` method over a flight read in time windows: memory bounded by the window, not the flight.
+
+    series = estimate_online_file("flight.mcap", vehicle, config)            # or
+    series = estimate_online_chunks(iter_chunks(path, seconds=10), vehicle, config)
+
+The same estimates as :func:`factorwind.estimation.estimate` with ``method="online"``
+on the whole flight: the wind-state grid starts where the whole flight's would
+(the later of the /pose and thrust starts) and ends where it would (when the
+data end); blocks of ``block_seconds`` of intervals are built with
+:func:`~factorwind.estimation.measurements.build_inputs` from the samples since
+``history`` s before the block, and go one state at a time into one persistent
+iSAM2 fixed-lag smoother.  The causal filters (second-order Butterworth, decay
+rate 2π f_c / √2) start again at each window; ``history`` (default
+8 / f_c of the lowest cutoff, at least 1.5 s) is long enough for their start
+to decay below 1e-15 of the signal before the block's first sample, and the
+samples are binned as the whole flight's grid bins them, which leaves the
+estimates equal to the whole-flight run's to well below their printed
+precision (``tests/factorwind/estimation/test_chunked.py``).  The
+force-bias gate needs the whole flight's heading range: the file form reads
+/pose once for it first.  Only the samples since the oldest window are held,
+plus the (K,3) winds and (K,3,3) covariances of the result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from factors.power_factor import FactorHealth
+from factorwind.errors import EstimationError
+from factorwind.estimation.consider import add_considers
+from factorwind.estimation.graph import Chains, GraphBuilder
+from factorwind.estimation.inputs import InputCounts
+from factorwind.estimation.measurements import build_inputs, power_filter_delay
+from factorwind.estimation.online import new_fixed_lag_smoother, online_step
+from factorwind.estimation.run import gate_force_bias, power_counts
+from factorwind.estimation.series import WindSeries
+from factorwind.estimation.solver_errors import graph_error
+from factorwind.estimation.summary import GraphSummary, PowerCounts, drag_counts
+from factorwind.estimation.symbols import WIND
+from factorwind.flightlog.flight import Flight
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
+    from pathlib import Path
+
+    from factorwind.calibration.model import Calibration
+    from factorwind.estimation.config import EstimatorConfig
+    from factorwind.vehicle import Vehicle
+
+_SERIES = ("pose", "esc", "imu", "external_wrench", "collective_thrust")
+_MARGIN = 0.5  # s of data past a block's last need (filter delay) before it is built: interpolation brackets
+
+
+def default_history(cfg: EstimatorConfig) -> float:
+    """s of samples before a block: 8 / f_c of the lowest causal cutoff (its start decays below 1e-15)."""
+    return max(1.5, 8.0 / min(cfg.power.esc_cutoff, cfg.power.rotor_accel_cutoff))
+
+
+class SampleWindow:
+    """The recent samples of each series of a flight read in windows (``Flight`` windows appended in order)."""
+
+    def __init__(self) -> None:
+        self.series: dict[str, object] = {}
+
+    def add(self, chunk: Flight) -> None:
+        """Append the samples of ``chunk`` (a window of :func:`~factorwind.flightlog.iter_chunks`)."""
+        for name in _SERIES:
+            new = getattr(chunk, name, None)
+            if new is None or len(new.t) == 0:
+                continue
+            old = self.series.get(name)
+            self.series[name] = new if old is None else _join(old, new)
+
+    def end(self, name: str) -> float:
+        """Time (s) of the newest sample of series ``name`` (−inf without one)."""
+        s = self.series.get(name)
+        return float(s.t[-1]) if s is not None else -np.inf  # type: ignore[attr-defined]
+
+    def start(self, name: str) -> float:
+        """Time (s) of the oldest held sample of series ``name`` (+inf without one)."""
+        s = self.series.get(name)
+        return float(s.t[0]) if s is not None else np.inf  # type: ignore[attr-defined]
+
+    def trim(self, since: float) -> None:
+        """Drop samples before ``since`` (s), keeping two of each series for interpolation."""
+        for name, s in self.series.items():
+            keep = s.t >= since  # type: ignore[attr-defined]
+            keep[-2:] = True
+            if not keep.all():
+                self.series[name] = _select(s, keep)
+
+    def flight(self, path: Path | None) -> Flight:
+        """The held samples as a :class:`Flight` (the arrays are shared, not copied)."""
+        f = Flight(path=path)
+        for name, s in self.series.items():
+            setattr(f, name, s)
+        return f
+
+
+def _arrays(s) -> dict[str, np.ndarray]:
+    n = len(s.t)
+    return {f.name: v for f in dataclasses.fields(s)
+            if isinstance(v := getattr(s, f.name), np.ndarray) and v.shape[:1] == (n,)}
+
+
+def _join(a, b):
+    old, new = _arrays(a), _arrays(b)
+    if set(old) != set(new):
+        raise EstimationError(f"{type(a).__name__}: fields {sorted(set(old) ^ set(new))} are in some windows only")
+    return dataclasses.replace(a, **{k: np.concatenate([old[k], new[k]]) for k in old})
+
+
+def _select(s, keep: np.ndarray):
+    return dataclasses.replace(s, **{k: v[keep] for k, v in _arrays(s).items()})
+
+
+@dataclasses.dataclass
+class _Result:
+    """What the blocks produce, appended block by block."""
+
+    t: list = dataclasses.field(default_factory=list)
+    wind: list = dataclasses.field(default_factory=list)
+    cov: list = dataclasses.field(default_factory=list)
+    seconds: list = dataclasses.field(default_factory=list)
+    counts: InputCounts = dataclasses.field(default_factory=InputCounts)
+    power: PowerCounts | None = None
+    considered: object = None
+    prepare: float = 0.0
+    power_delay: float = 0.0
+
+
+def _add_counts(total: InputCounts, part: InputCounts) -> None:
+    for f in dataclasses.fields(InputCounts):
+        v = getattr(part, f.name)
+        if isinstance(v, int):
+            old = getattr(total, f.name)
+            setattr(total, f.name, v + (old or 0))
+        elif v is not None:
+            setattr(total, f.name, v)
+
+
+def _add_power(total: PowerCounts | None, part: PowerCounts | None) -> PowerCounts | None:
+    if part is None or total is None:
+        return part or total
+    return PowerCounts(*(a + b for a, b in zip(dataclasses.astuple(total), dataclasses.astuple(part), strict=True)))
+
+
+class ChunkedOnline:
+    """The online method fed a flight window by window; :meth:`add` each window, then :meth:`finish`."""
+
+    def __init__(self, vehicle: Vehicle, cfg: EstimatorConfig, calibration: Calibration | None = None, *,
+                 block_seconds: float = 10.0, history: float | None = None, path: Path | None = None) -> None:
+        if not block_seconds > 0:
+            raise EstimationError(f"block_seconds: expected a positive number of s, got {block_seconds!r}")
+        self.vehicle = calibration.apply(vehicle) if calibration is not None else vehicle
+        self.cfg, self.calibration, self.path = cfg, calibration, path
+        self.dt = 1.0 / cfg.state_rate
+        self.block = max(1, int(round(block_seconds * cfg.state_rate)))
+        self.history = default_history(cfg) if history is None else float(history)
+        self.window = SampleWindow()
+        self.chains = Chains.for_config(cfg, has_power="power" in cfg.sources, has_drag="drag" in cfg.sources)
+        self.health = FactorHealth()
+        self.smoother = new_fixed_lag_smoother(cfg.solver)
+        self.latest: dict = {}
+        self.t0: float | None = None
+        self.k = 0
+        self.epoch = 0  # the calibration epoch of the newest state
+        self.result = _Result()
+
+    def _thrust(self) -> str:
+        return "esc" if "esc" in self.window.series or "collective_thrust" not in self.window.series \
+            else "collective_thrust"
+
+    def add(self, chunk: Flight) -> None:
+        """Append a window's samples and estimate every block of intervals whose data are complete."""
+        self.window.add(chunk)
+        if self.t0 is None and "pose" in self.window.series and self._thrust() in self.window.series:
+            self.t0 = max(self.window.start("pose"), self.window.start(self._thrust()))
+        if self.t0 is None:
+            return
+        delay = power_filter_delay(self.cfg.power.esc_cutoff, np.inf) if "power" in self.cfg.sources else 0.0
+        while True:
+            end = self.t0 + (self.k + self.block) * self.dt
+            need = end + delay + _MARGIN
+            streams = ["pose", self._thrust()] + [s for s in ("imu", "external_wrench") if s in self.window.series]
+            if min(self.window.end(s) for s in streams) <= need:
+                return
+            self._run_block(self.block, last=False)
+
+    def finish(self) -> WindSeries:
+        """Estimate the intervals left (up to where the data end) and return the whole series."""
+        if self.t0 is None or "pose" not in self.window.series:
+            raise EstimationError(f"{self.path}: topic /pose and /esc (or /collective_thrust): no samples to "
+                                  "estimate from")
+        t1 = min(self.window.end("pose"), self.window.end(self._thrust()))
+        n_states = int(np.floor((t1 - self.t0) / self.dt))
+        if self.k == 0 and n_states < 1:
+            raise EstimationError(f"{self.path}: the flight is shorter than one wind-state interval ({self.dt:g} s)")
+        while self.k < n_states:
+            m = min(self.block, n_states - self.k)
+            self._run_block(m, last=self.k + m == n_states)
+        return self._series()
+
+    def _run_block(self, m: int, last: bool) -> None:
+        assert self.t0 is not None
+        cfg, k0 = self.cfg, self.k
+        tic = time.perf_counter()
+        inputs = build_inputs(self.window.flight(self.path), self.vehicle, cfg, causal=True,
+                              calibration=self.calibration, block=(self.t0, k0, m, last))
+        builder = GraphBuilder(inputs, cfg, self.vehicle, k0=k0, t0=self.t0, chains=self.chains, health=self.health)
+        r = self.result
+        r.prepare += time.perf_counter() - tic
+        wind, cov = np.zeros((m, 3)), np.zeros((m, 3, 3))
+        try:
+            for j in range(m):
+                tic = time.perf_counter()
+                online_step(self.smoother, builder, j, self.latest)
+                wind[j] = self.latest[WIND]
+                cov[j] = self.smoother.marginalCovariance(WIND.key(k0 + j))
+                r.seconds.append(time.perf_counter() - tic)
+            cov, r.considered = add_considers(wind, cov, inputs, cfg, self.vehicle,
+                                              force_bias_estimated=self.chains.force_bias)
+        except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError
+            raise graph_error(exc) from None
+        r.t.append(inputs.t_mid)
+        r.wind.append(wind)
+        r.cov.append(cov)
+        r.power_delay = inputs.power_delay
+        _add_counts(r.counts, inputs.counts)
+        r.power = _add_power(r.power, power_counts(inputs, wind))
+        self.k += m
+        self.epoch = int(builder.epoch[-1])
+        self.window.trim(self.t0 + self.k * self.dt - self.history)
+
+    def _series(self) -> WindSeries:
+        from factorwind.estimation.calibration_report import calibration_states
+
+        r, cfg = self.result, self.cfg
+        t, wind, cov = np.concatenate(r.t), np.concatenate(r.wind), np.concatenate(r.cov)
+        summary = GraphSummary("online", len(t), float(len(t) * self.dt), r.prepare, float(np.sum(r.seconds)),
+                               sources=tuple(cfg.sources))
+        summary.latency_seconds = 0.5 * self.dt + r.power_delay
+        est = self.smoother.calculateEstimate()
+        summary.calibration = calibration_states(self.chains, cfg, self.vehicle, est.atVector,
+                                                 self.smoother.marginalCovariance, self.epoch)
+        summary.considered = r.considered  # type: ignore[assignment]
+        summary.power, summary.drag = r.power, drag_counts(r.counts)
+        summary.factor_failures = self.health.failures
+        if not np.all(np.isfinite(wind)):
+            raise EstimationError("the estimate contains non-finite values; the data do not determine the wind")
+        return WindSeries("online", t, wind, cov, summary, update_seconds=np.array(r.seconds))
+
+
+def estimate_online_chunks(chunks: Iterable[Flight], vehicle: Vehicle, config: EstimatorConfig,
+                           calibration: Calibration | None = None, *, block_seconds: float = 10.0,
+                           history: float | None = None, path: Path | None = None) -> WindSeries:
+    """The ``online`` method over ``chunks`` (a flight's windows in time order); ``config`` as given (the
+    force-bias gate is the caller's: :func:`estimate_online_file` applies it)."""
+    run = ChunkedOnline(vehicle, config, calibration, block_seconds=block_seconds, history=history, path=path)
+    for chunk in chunks:
+        run.add(chunk)
+    return run.finish()
+
+
+def heading_range_chunks(chunks: Iterable[Flight]) -> float:
+    """Range (deg) of the unwrapped heading over the /pose samples of ``chunks`` (what the gate judges)."""
+    lo, hi, last = np.inf, -np.inf, None
+    for chunk in chunks:
+        if chunk.pose is None or len(chunk.pose.t) == 0:
+            continue
+        q = chunk.pose.orientation
+        psi = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2))
+        psi = np.unwrap(psi if last is None else np.r_[last, psi])
+        lo, hi, last = min(lo, float(psi.min())), max(hi, float(psi.max())), float(psi[-1])
+    return float(np.degrees(hi - lo)) if last is not None else 0.0
+
+
+def estimate_online_file(path: str | Path, vehicle: Vehicle, config: EstimatorConfig,
+                         calibration: Calibration | None = None, *, seconds: float = 10.0,
+                         topics: tuple[str, ...] = ("/pose", "/esc", "/imu")) -> WindSeries:
+    """The ``online`` method over the MCAP at ``path``, read in windows of ``seconds``: /pose first for
+    the force-bias gate, then ``topics`` together."""
+    from pathlib import Path as _Path
+
+    from factorwind.flightlog import iter_chunks
+
+    path = _Path(path)
+    cfg, note = config, None
+    if "force_bias" in config.calibration.states and config.calibration.force_bias_min_heading_range:
+        spread = heading_range_chunks(iter_chunks(path, seconds=60.0, required=("/pose",), topics=("/pose",)))
+        cfg, note = gate_force_bias(config, spread)
+    series = estimate_online_chunks(iter_chunks(path, seconds=seconds, required=("/pose",), topics=topics),
+                                    vehicle, cfg, calibration, block_seconds=seconds, path=path)
+    assert isinstance(series.summary, GraphSummary)
+    series.summary.notes = [note] if note else []
+    return series
