@@ -229,7 +229,8 @@ def _run(args, bar):
     with OutputSet() as outs:  # checked now, before the estimation; renamed together at the end
         mcap = outs.add(args.output, "-o")
         csv = outs.add(args.csv, "--csv") if args.csv else None
-        series = _estimate_and_write(args, methods, mcap, csv, bar)
+        write = _stream_online_and_write if methods == ["online"] else _estimate_and_write
+        series = write(args, methods, mcap, csv, bar)
     if not args.quiet:
         for s in series:
             for line in report_lines(s.summary):
@@ -283,3 +284,68 @@ def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
     if csv is not None:
         write_csv(csv, series)
     return series
+
+
+# the flight's series a source choice looks at only for being there (select_sources)
+_PRESENCE = {"imu": "/imu", "external_wrench": "/external_wrench", "collective_thrust": "/collective_thrust"}
+_STREAM_SECONDS = 10.0  # s per read window and per block of intervals: memory holds about three of them
+
+
+def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:
+    """``--method online`` alone: the flight read in windows (memory bounded by a window, not the flight).
+
+    The source choice reads /esc whole (rotor speed and current: its plausibility is judged over the
+    flight); the estimate equals the whole-flight online run's (factorwind.estimation.chunked)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from factorwind.estimation.chunked import estimate_online_file
+    from factorwind.estimation.output import write_csv, write_estimates
+    from factorwind.flightlog import read_flight
+    from factorwind.flightlog.reader import topic_summary
+    from factorwind.sources import check_samples_used, parse_sources, select_sources
+    from factorwind.vehicle import resolve_vehicle
+
+    sources_given = args.sources is not None
+    bar.step("read the flight")
+    present = {t for t, (n, _) in topic_summary(args.flight).items() if n}
+    probe = read_flight(args.flight, required=("/pose",), topics=("/pose", "/esc") if "/esc" in present else ())
+    probe.pose = None  # read for its checks; the estimate reads it again in windows
+    if args.vehicle:  # replaces the attachment (an invalid one is then a warning)
+        probe.use_vehicle(resolve_vehicle(args.vehicle))
+    vehicle = probe.vehicle
+    if vehicle is None:
+        raise FactorwindError(f"{args.flight}: no vehicle.toml attachment; pass --vehicle FILE")
+    for name, topic in _PRESENCE.items():
+        if topic in present:
+            setattr(probe, name, SimpleNamespace(t=np.zeros(0)))  # there; read later, in windows
+    used, choice = select_sources(probe, vehicle, sources=parse_sources(args.sources),
+                                  force_source=args.force_source, where=args.flight)
+    args.sources = ",".join(choice.sources)
+    calibration = None
+    if args.calibration:
+        from factorwind.calibration import load_calibration
+
+        calibration = load_calibration(args.calibration)
+    config = config_from_args(args, probe, calibration)
+    require_vehicle(vehicle, calibration, config, methods, sources_given)
+    if not args.quiet:
+        for line in choice.lines():
+            bar.say(line)
+    bar.close()
+    topics = ("/pose",) + tuple(t for name, t in (("esc", "/esc"), *_PRESENCE.items())
+                                if getattr(used, name, None) is not None)
+    probe.esc = used.esc = None  # the source check's copy of /esc is not needed any more
+    series = estimate_online_file(args.flight, vehicle, config, calibration, seconds=_STREAM_SECONDS, topics=topics)
+    try:
+        check_samples_used(series, choice, used, args.flight)
+    except (FactorwindError, AttributeError):  # why, from the whole flight (an error path: memory matters less)
+        whole, _ = select_sources(read_flight(args.flight, required=("/pose",)), vehicle,
+                                  sources=choice.sources, force_source=args.force_source, where=args.flight)
+        check_samples_used(series, choice, whole, args.flight)
+        raise
+    write_estimates(mcap, [series], probe, config)
+    if csv is not None:
+        write_csv(csv, [series])
+    return [series]
