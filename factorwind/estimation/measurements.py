@@ -57,7 +57,8 @@ def _check_topics(flight: Flight, vehicle: Vehicle, want_power: bool, want_drag:
 def build_inputs(flight: Flight, vehicle: Vehicle, config: EstimatorConfig, *, causal: bool,
                  calibration: Calibration | None = None,
                  grid: tuple[float, int] | None = None,
-                 block: tuple[float, int, int, bool] | None = None) -> GraphInputs:
+                 block: tuple[float, int, int, bool] | None = None,
+                 drag_from: GraphInputs | None = None) -> GraphInputs:
     """Prepare the graph inputs for ``flight`` (a :class:`factorwind.flightlog.Flight`).
 
     ``grid`` (first interval's start, s; number of intervals) overrides the
@@ -65,7 +66,10 @@ def build_inputs(flight: Flight, vehicle: Vehicle, config: EstimatorConfig, *, c
     interval at a time from a window of recent samples.  ``block`` (time of
     the whole flight's state 0, s; first state; number of states; whether it
     ends the flight) makes the inputs a block of the whole flight's grid,
-    equal to its intervals there (a flight read in windows).
+    equal to its intervals there (a flight read in windows).  ``drag_from``:
+    inputs of the same flight and grid built with the same vehicle,
+    calibration, noise and drag settings, whose drag inputs (which neither
+    the ESC low-pass nor ``causal`` changes) are taken as they are.
 
     ``vehicle`` carries the coefficients to use (a calibration already applied
     to it); ``calibration`` adds what a vehicle file cannot hold: the force
@@ -97,6 +101,12 @@ def build_inputs(flight: Flight, vehicle: Vehicle, config: EstimatorConfig, *, c
     inputs.power = [None] * n_states
     if want_power:
         build_power(inputs, flight, vehicle, config, causal, calibration)
-    if want_drag:
+    if want_drag and drag_from is not None and drag_from.drag is not None:
+        if not np.array_equal(drag_from.t_start, inputs.t_start):
+            raise EstimationError(f"{flight.path}: drag_from: inputs of another grid")
+        inputs.drag = drag_from.drag
+        c, d = inputs.counts, drag_from.counts
+        c.drag_samples, c.drag_intervals, c.thrust_source = d.drag_samples, d.drag_intervals, d.thrust_source
+    elif want_drag:
         build_drag(inputs, flight, vehicle, config, calibration)
     return inputs

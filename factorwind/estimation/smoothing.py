@@ -168,15 +168,18 @@ def smooth_in_passes(flight: Flight, vehicle: Vehicle, cfg: EstimatorConfig, cal
     ESC low-pass (free gains are biased by the rotor-speed noise the filter passes) and are held there
     in the final smoothing, where the wind has the full bandwidth.
     """
-    causal = run_online(GraphBuilder(build_inputs(flight, vehicle, cfg, causal=True, calibration=calibration),
-                                     cfg, vehicle), want=())
+    # every pass bins the same samples on the same grid: the drag inputs (independent of the ESC
+    # low-pass and of causality) are built once, by the final pass's inputs
+    final = builder.inputs
+    causal = run_online(GraphBuilder(build_inputs(flight, vehicle, cfg, causal=True, calibration=calibration,
+                                                  drag_from=final), cfg, vehicle), want=())
     start = causal.now if np.all(np.isfinite(causal.now)) else None
     held, gain_pass = causal.calibration_track, None
     pin = builder.chains.power_gain and cfg.calibration.hold_power_gains
     if pin and cfg.calibration.gain_pass_cutoff is not None:
         cfg1 = cfg.with_(power={"esc_cutoff": cfg.calibration.gain_pass_cutoff},
                          calibration={"hold_power_gains": False})
-        inputs1 = build_inputs(flight, vehicle, cfg1, causal=False, calibration=calibration)
+        inputs1 = build_inputs(flight, vehicle, cfg1, causal=False, calibration=calibration, drag_from=final)
         first = smooth(GraphBuilder(inputs1, cfg1, vehicle), progress, held=held, start=start)
         held = {**held, **first.track}
         gain_pass = (cfg1.power.esc_cutoff, first.iterations)

@@ -1,0 +1,34 @@
+"""Input building shared between passes: the drag inputs taken from another build of the same grid."""
+
+import numpy as np
+import pytest
+from synthetic import make_flight
+
+from factorwind.errors import EstimationError
+from factorwind.estimation import EstimatorConfig, SensorNoise
+from factorwind.estimation.measurements import build_inputs
+from factorwind.vehicle import bundled_vehicle
+
+HEXA = bundled_vehicle("tomic2016-hexa")
+CFG = EstimatorConfig(noise=SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01))
+
+
+@pytest.fixture(scope="module")
+def flight():
+    return make_flight(HEXA, lambda t: np.c_[2 + 0 * t, -1 + 0 * t, 0.5 + 0 * t], duration=8.0, seed=3)
+
+
+def test_drag_taken_from_a_zero_phase_build_equals_the_causal_builds_own(flight):
+    smooth = build_inputs(flight, HEXA, CFG, causal=False)
+    own = build_inputs(flight, HEXA, CFG.with_settings({"power.esc_cutoff": 1.0}), causal=True)
+    shared = build_inputs(flight, HEXA, CFG.with_settings({"power.esc_cutoff": 1.0}), causal=True, drag_from=smooth)
+    for name in ("A", "b", "sigma", "ok", "R_bn", "velocity", "force"):
+        np.testing.assert_array_equal(getattr(shared.drag, name), getattr(own.drag, name))
+    assert shared.counts == own.counts
+    assert shared.power_delay == own.power_delay > 0  # the power side is still the causal one
+
+
+def test_drag_from_another_grid_is_refused(flight):
+    other = build_inputs(flight, HEXA, CFG.with_settings({"state_rate": 4.0}), causal=False)
+    with pytest.raises(EstimationError, match="drag_from"):
+        build_inputs(flight, HEXA, CFG, causal=True, drag_from=other)
