@@ -288,7 +288,7 @@ def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
 
 # the flight's series a source choice looks at only for being there (select_sources)
 _PRESENCE = {"imu": "/imu", "external_wrench": "/external_wrench", "collective_thrust": "/collective_thrust"}
-_STREAM_SECONDS = 10.0  # s per read window and per block of intervals: memory holds about three of them
+_STREAM_SECONDS = 10.0  # s per read window; the estimator's blocks of intervals are 60 s (chunked.py)
 
 
 def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:
@@ -310,8 +310,7 @@ def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:
     sources_given = args.sources is not None
     bar.step("read the flight")
     present = {t for t, (n, _) in topic_summary(args.flight).items() if n}
-    probe = read_flight(args.flight, required=("/pose",), topics=("/pose", "/esc") if "/esc" in present else ())
-    probe.pose = None  # read for its checks; the estimate reads it again in windows
+    probe = read_flight(args.flight, required=(), topics=("/esc",) if "/esc" in present else ())
     if args.vehicle:  # replaces the attachment (an invalid one is then a warning)
         probe.use_vehicle(resolve_vehicle(args.vehicle))
     vehicle = probe.vehicle

@@ -281,9 +281,10 @@ def heading_range_chunks(chunks: Iterable[Flight]) -> float:
 
 def estimate_online_file(path: str | Path, vehicle: Vehicle, config: EstimatorConfig,
                          calibration: Calibration | None = None, *, seconds: float = 10.0,
+                         block_seconds: float = 60.0,
                          topics: tuple[str, ...] = ("/pose", "/esc", "/imu")) -> WindSeries:
-    """The ``online`` method over the MCAP at ``path``, read in windows of ``seconds``: /pose first for
-    the force-bias gate, then ``topics`` together."""
+    """The ``online`` method over the MCAP at ``path``, read in windows of ``seconds``, built in blocks of
+    ``block_seconds`` of intervals: /pose first for the force-bias gate, then ``topics`` together."""
     from pathlib import Path as _Path
 
     from factorwind.flightlog import iter_chunks
@@ -294,7 +295,7 @@ def estimate_online_file(path: str | Path, vehicle: Vehicle, config: EstimatorCo
         spread = heading_range_chunks(iter_chunks(path, seconds=60.0, required=("/pose",), topics=("/pose",)))
         cfg, note = gate_force_bias(config, spread)
     series = estimate_online_chunks(iter_chunks(path, seconds=seconds, required=("/pose",), topics=topics),
-                                    vehicle, cfg, calibration, block_seconds=seconds, path=path)
+                                    vehicle, cfg, calibration, block_seconds=block_seconds, path=path)
     assert isinstance(series.summary, GraphSummary)
     series.summary.notes = [note] if note else []
     return series

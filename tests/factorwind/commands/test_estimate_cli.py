@@ -175,3 +175,24 @@ def test_figure_of_merit_self_calibration_from_the_cli_says_where_the_gains_come
     summary = json.loads(read_flight(out, required=()).metadata["summary"])["smooth"]
     assert summary["gain_pass"]["esc_cutoff"] == 1.0
     assert len(summary["calibration"]["power_gain"]["value"]) == 6
+
+
+def test_online_alone_reads_in_windows_and_writes_what_the_whole_flight_run_writes(flights, tmp_path, capsys):
+    # --method online alone streams the file; with another method the flight is read whole
+    for name, method in (("alone", "online"), ("whole", "online,fixed-lag")):
+        assert main(["estimate", str(flights / "val.mcap"), "--method", method, "--self-calibration",
+                     "force_bias,power_gain", "-o", str(tmp_path / f"{name}.mcap")]) == 0
+        report = capsys.readouterr().err
+        assert "online: " in report and "power_gain" in report
+    alone = read_flight(tmp_path / "alone.mcap", required=()).estimates["/wind/estimate"]
+    whole = read_flight(tmp_path / "whole.mcap", required=()).estimates["/wind/estimate"]
+    np.testing.assert_array_equal(alone.t_ns, whole.t_ns)
+    np.testing.assert_allclose(alone.wind, whole.wind, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(alone.covariance, whole.covariance, rtol=1e-9, atol=1e-12)
+    summaries = [json.loads(read_flight(tmp_path / f"{n}.mcap", required=()).metadata["summary"])["online"]
+                 for n in ("alone", "whole")]
+    for s in summaries:
+        for k in ("prepare_seconds", "solve_seconds", "real_time_factor"):
+            s.pop(k)
+    assert summaries[0]["power"] == summaries[1]["power"] and summaries[0]["drag"] == summaries[1]["drag"]
+    assert summaries[0]["latency_seconds"] == summaries[1]["latency_seconds"]
