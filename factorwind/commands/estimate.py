@@ -336,7 +336,17 @@ def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:
     topics = ("/pose",) + tuple(t for name, t in (("esc", "/esc"), *_PRESENCE.items())
                                 if getattr(used, name, None) is not None)
     probe.esc = used.esc = None  # the source check's copy of /esc is not needed any more
-    series = estimate_online_file(args.flight, vehicle, config, calibration, seconds=_STREAM_SECONDS, topics=topics)
+    progress = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        progress = tqdm(desc="estimate (online)", unit=" states", leave=False, dynamic_ncols=True)
+    try:
+        series = estimate_online_file(args.flight, vehicle, config, calibration, seconds=_STREAM_SECONDS,
+                                      topics=topics, progress=progress)
+    finally:
+        if progress is not None:
+            progress.close()
     try:
         check_samples_used(series, choice, used, args.flight)
     except (FactorwindError, AttributeError):  # why, from the whole flight (an error path: memory matters less)

@@ -35,7 +35,7 @@ from factorwind.estimation.consider import add_considers
 from factorwind.estimation.graph import Chains, GraphBuilder
 from factorwind.estimation.inputs import InputCounts
 from factorwind.estimation.measurements import build_inputs, power_filter_delay
-from factorwind.estimation.online import new_fixed_lag_smoother, online_step
+from factorwind.estimation.online import Progress, new_fixed_lag_smoother, online_step
 from factorwind.estimation.run import gate_force_bias, power_counts
 from factorwind.estimation.series import WindSeries
 from factorwind.estimation.solver_errors import graph_error
@@ -153,11 +153,12 @@ class ChunkedOnline:
     """The online method fed a flight window by window; :meth:`add` each window, then :meth:`finish`."""
 
     def __init__(self, vehicle: Vehicle, cfg: EstimatorConfig, calibration: Calibration | None = None, *,
-                 block_seconds: float = 10.0, history: float | None = None, path: Path | None = None) -> None:
+                 block_seconds: float = 10.0, history: float | None = None, path: Path | None = None,
+                 progress: Progress | None = None) -> None:
         if not block_seconds > 0:
             raise EstimationError(f"block_seconds: expected a positive number of s, got {block_seconds!r}")
         self.vehicle = calibration.apply(vehicle) if calibration is not None else vehicle
-        self.cfg, self.calibration, self.path = cfg, calibration, path
+        self.cfg, self.calibration, self.path, self.progress = cfg, calibration, path, progress
         self.dt = 1.0 / cfg.state_rate
         self.block = max(1, int(round(block_seconds * cfg.state_rate)))
         self.history = default_history(cfg) if history is None else float(history)
@@ -222,6 +223,8 @@ class ChunkedOnline:
                 wind[j] = self.latest[WIND]
                 cov[j] = self.smoother.marginalCovariance(WIND.key(k0 + j))
                 r.seconds.append(time.perf_counter() - tic)
+                if self.progress is not None:
+                    self.progress.update(1)
             cov, r.considered = add_considers(wind, cov, inputs, cfg, self.vehicle,
                                               force_bias_estimated=self.chains.force_bias)
         except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError
@@ -257,10 +260,12 @@ class ChunkedOnline:
 
 def estimate_online_chunks(chunks: Iterable[Flight], vehicle: Vehicle, config: EstimatorConfig,
                            calibration: Calibration | None = None, *, block_seconds: float = 10.0,
-                           history: float | None = None, path: Path | None = None) -> WindSeries:
+                           history: float | None = None, path: Path | None = None,
+                           progress: Progress | None = None) -> WindSeries:
     """The ``online`` method over ``chunks`` (a flight's windows in time order); ``config`` as given (the
     force-bias gate is the caller's: :func:`estimate_online_file` applies it)."""
-    run = ChunkedOnline(vehicle, config, calibration, block_seconds=block_seconds, history=history, path=path)
+    run = ChunkedOnline(vehicle, config, calibration, block_seconds=block_seconds, history=history, path=path,
+                        progress=progress)
     for chunk in chunks:
         run.add(chunk)
     return run.finish()
@@ -281,8 +286,8 @@ def heading_range_chunks(chunks: Iterable[Flight]) -> float:
 
 def estimate_online_file(path: str | Path, vehicle: Vehicle, config: EstimatorConfig,
                          calibration: Calibration | None = None, *, seconds: float = 10.0,
-                         block_seconds: float = 60.0,
-                         topics: tuple[str, ...] = ("/pose", "/esc", "/imu")) -> WindSeries:
+                         block_seconds: float = 60.0, topics: tuple[str, ...] = ("/pose", "/esc", "/imu"),
+                         progress: Progress | None = None) -> WindSeries:
     """The ``online`` method over the MCAP at ``path``, read in windows of ``seconds``, built in blocks of
     ``block_seconds`` of intervals: /pose first for the force-bias gate, then ``topics`` together."""
     from pathlib import Path as _Path
@@ -295,7 +300,8 @@ def estimate_online_file(path: str | Path, vehicle: Vehicle, config: EstimatorCo
         spread = heading_range_chunks(iter_chunks(path, seconds=60.0, required=("/pose",), topics=("/pose",)))
         cfg, note = gate_force_bias(config, spread)
     series = estimate_online_chunks(iter_chunks(path, seconds=seconds, required=("/pose",), topics=topics),
-                                    vehicle, cfg, calibration, block_seconds=block_seconds, path=path)
+                                    vehicle, cfg, calibration, block_seconds=block_seconds, path=path,
+                                    progress=progress)
     assert isinstance(series.summary, GraphSummary)
     series.summary.notes = [note] if note else []
     return series
