@@ -56,12 +56,20 @@ def _check_topics(flight: Flight, vehicle: Vehicle, want_power: bool, want_drag:
 
 def build_inputs(flight: Flight, vehicle: Vehicle, config: EstimatorConfig, *, causal: bool,
                  calibration: Calibration | None = None,
-                 grid: tuple[float, int] | None = None) -> GraphInputs:
+                 grid: tuple[float, int] | None = None,
+                 block: tuple[float, int, int, bool] | None = None,
+                 drag_from: GraphInputs | None = None) -> GraphInputs:
     """Prepare the graph inputs for ``flight`` (a :class:`factorwind.flightlog.Flight`).
 
     ``grid`` (first interval's start, s; number of intervals) overrides the
     intervals the flight's spans imply: a streaming estimator builds one
-    interval at a time from a window of recent samples.
+    interval at a time from a window of recent samples.  ``block`` (time of
+    the whole flight's state 0, s; first state; number of states; whether it
+    ends the flight) makes the inputs a block of the whole flight's grid,
+    equal to its intervals there (a flight read in windows).  ``drag_from``:
+    inputs of the same flight and grid built with the same vehicle,
+    calibration, noise and drag settings, whose drag inputs (which neither
+    the ESC low-pass nor ``causal`` changes) are taken as they are.
 
     ``vehicle`` carries the coefficients to use (a calibration already applied
     to it); ``calibration`` adds what a vehicle file cannot hold: the force
@@ -83,12 +91,22 @@ def build_inputs(flight: Flight, vehicle: Vehicle, config: EstimatorConfig, *, c
     n_states = int(np.floor((t1 - t0) / dt))
     if grid is not None:
         t0, n_states = float(grid[0]), int(grid[1])
+    k0 = 0
+    if block is not None:
+        t0, k0, n_states = float(block[0]), int(block[1]), int(block[2])
     if n_states < 1:
         raise EstimationError(f"{flight.path}: the flight is shorter than one wind-state interval ({dt:g} s)")
-    inputs = GraphInputs(t_start=t0 + dt * np.arange(n_states), dt=dt)
+    inputs = GraphInputs(t_start=t0 + dt * np.arange(k0, k0 + n_states), dt=dt,
+                         origin=None if block is None else (t0, k0, bool(block[3])))
     inputs.power = [None] * n_states
     if want_power:
         build_power(inputs, flight, vehicle, config, causal, calibration)
-    if want_drag:
+    if want_drag and drag_from is not None and drag_from.drag is not None:
+        if not np.array_equal(drag_from.t_start, inputs.t_start):
+            raise EstimationError(f"{flight.path}: drag_from: inputs of another grid")
+        inputs.drag = drag_from.drag
+        c, d = inputs.counts, drag_from.counts
+        c.drag_samples, c.drag_intervals, c.thrust_source = d.drag_samples, d.drag_intervals, d.thrust_source
+    elif want_drag:
         build_drag(inputs, flight, vehicle, config, calibration)
     return inputs
