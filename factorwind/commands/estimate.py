@@ -229,7 +229,7 @@ def _run(args, bar):
     with OutputSet() as outs:  # checked now, before the estimation; renamed together at the end
         mcap = outs.add(args.output, "-o")
         csv = outs.add(args.csv, "--csv") if args.csv else None
-        write = _stream_online_and_write if methods == ["online"] else _estimate_and_write
+        write = _stream_online_and_write if methods == ["online"] and _streamable(args) else _estimate_and_write
         series = write(args, methods, mcap, csv, bar)
     if not args.quiet:
         for s in series:
@@ -289,6 +289,15 @@ def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
 # the flight's series a source choice looks at only for being there (select_sources)
 _PRESENCE = {"imu": "/imu", "external_wrench": "/external_wrench", "collective_thrust": "/collective_thrust"}
 _STREAM_SECONDS = 10.0  # s per read window; the estimator's blocks of intervals are 60 s (chunked.py)
+
+
+def _streamable(args) -> bool:
+    """Whether the windowed online path does all that this run asks: it has no whole-flight passes (the
+    learned wind walk, the refit when estimated drag parameters are out of bounds)."""
+    states = (args.self_calibration or "").split(",")
+    learn = any(item.replace(" ", "").lower() in ("wind.learn_intensity=true", "wind.learn_intensity=1",
+                                                  "wind.learn_intensity=yes") for item in args.settings)
+    return "drag" not in [s.strip() for s in states] and not learn
 
 
 def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:

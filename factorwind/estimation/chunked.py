@@ -31,10 +31,10 @@ import numpy as np
 
 from factors.power_factor import FactorHealth
 from factorwind.errors import EstimationError
-from factorwind.estimation.consider import add_considers
 from factorwind.estimation.graph import Chains, GraphBuilder
 from factorwind.estimation.inputs import InputCounts
 from factorwind.estimation.measurements import build_inputs, power_filter_delay
+from factorwind.estimation.model_uncertainty import all_considers
 from factorwind.estimation.online import Progress, new_fixed_lag_smoother, online_step
 from factorwind.estimation.run import gate_force_bias, power_counts
 from factorwind.estimation.series import WindSeries
@@ -129,6 +129,7 @@ class _Result:
     counts: InputCounts = dataclasses.field(default_factory=InputCounts)
     power: PowerCounts | None = None
     considered: object = None
+    model: object = None
     prepare: float = 0.0
     power_delay: float = 0.0
 
@@ -225,8 +226,9 @@ class ChunkedOnline:
                 r.seconds.append(time.perf_counter() - tic)
                 if self.progress is not None:
                     self.progress.update(1)
-            cov, r.considered = add_considers(wind, cov, inputs, cfg, self.vehicle,
-                                              force_bias_estimated=self.chains.force_bias)
+            cov, r.considered, r.model = all_considers(wind, cov, inputs, cfg, self.vehicle,
+                                                       calibrated=self.calibration is not None,
+                                                       force_bias_estimated=self.chains.force_bias)
         except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError
             raise graph_error(exc) from None
         r.t.append(inputs.t_mid)
@@ -251,6 +253,7 @@ class ChunkedOnline:
         summary.calibration = calibration_states(self.chains, cfg, self.vehicle, est.atVector,
                                                  self.smoother.marginalCovariance, self.epoch)
         summary.considered = r.considered  # type: ignore[assignment]
+        summary.model = r.model  # type: ignore[assignment]
         summary.power, summary.drag = r.power, drag_counts(r.counts)
         summary.factor_failures = self.health.failures
         if not np.all(np.isfinite(wind)):
