@@ -196,8 +196,27 @@ class SolverSettings:
                               meaning="smoothing rounds (operating states judged again at each solution)")
 
 
+@dataclass(frozen=True)
+class ConsistencySettings:
+    """The windowed consistency tests of each source and the sensor-fault tests (:mod:`.monitor`)."""
+
+    enabled: bool = setting(True, unit="", check=Check("bool"),
+                            meaning="judge the estimate: flags, widened covariance, faulty rotors excluded")
+    window: float = setting(1.0, unit="s", check=_POS, meaning="window of the consistency tests")
+    false_alarm: float = setting(1e-4, unit="1", check=Check("fraction"),
+                                 meaning="drag: false-alarm probability of one window's chi-square test")
+    power_gate: float = setting(30.0, unit="sigma^2 per sample", check=_POS,
+                                meaning="power: a rotor fails above this mean squared whitened residual")
+    rotor_outlier: float = setting(10.0, unit="1", check=_POS,
+                                   meaning="a failing rotor is faulty above this many times the rotors' median")
+    max_passes: int = setting(3, unit="", check=Check("integer>=1"),
+                              meaning="solves at most, each judged, with its faulty sources excluded or down-weighted")
+    frozen_seconds: float = setting(0.5, unit="s", check=_POS,
+                                    meaning="a rotor's ESC current or speed repeating one value this long is frozen")
+
+
 GROUPS = {"wind": WindProcess, "power": PowerSettings, "drag": DragSettings, "calibration": CalibrationSettings,
-          "solver": SolverSettings}
+          "solver": SolverSettings, "consistency": ConsistencySettings}
 
 # the flat names of the settings before they were grouped, for one-line errors that name the new one
 FORMER_NAMES = {
@@ -231,6 +250,7 @@ class EstimatorConfig:
     drag: DragSettings = field(default_factory=DragSettings)
     calibration: CalibrationSettings = field(default_factory=CalibrationSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
+    consistency: ConsistencySettings = field(default_factory=ConsistencySettings)
     noise: SensorNoise = field(default_factory=SensorNoise)
 
     def __post_init__(self) -> None:

@@ -10,7 +10,7 @@ Per-update cost and memory are bounded by the window (``solver.lag``).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import gtsam
@@ -73,6 +73,8 @@ class OnlineResult:
     update_seconds: np.ndarray
     calibration: dict[str, CalibrationState]
     calibration_track: dict[int, np.ndarray]
+    # per state, the current epoch's calibration variables as estimated at that state's update (causal)
+    calibration_now: list[dict[int, np.ndarray]] = field(default_factory=list)
 
 
 def run_online(builder: GraphBuilder, progress: Progress | None = None,
@@ -92,6 +94,8 @@ def run_online(builder: GraphBuilder, progress: Progress | None = None,
         for key in [c.key(j) for c in CALIBRATION_CHAINS for j in (j_cal - 1, j_cal) if j >= 0]:
             if est.exists(key):
                 out.calibration_track[key] = est.atVector(key)
+        out.calibration_now.append({key: out.calibration_track[key] for key in
+                                    [c.key(j_cal) for c in CALIBRATION_CHAINS] if key in out.calibration_track})
         out.now[k] = latest[WIND]
         if "now" in want:
             out.now_cov[k] = smoother.marginalCovariance(WIND.key(k))

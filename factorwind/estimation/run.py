@@ -23,11 +23,12 @@ from factorwind.estimation.consider import add_considers
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.measurements import build_inputs
+from factorwind.estimation.monitor import cover_both, episodes, frozen_rotors, judge, reweighted
 from factorwind.estimation.online import run_online
 from factorwind.estimation.series import WindSeries
 from factorwind.estimation.smoothing import smooth_in_passes
 from factorwind.estimation.solver_errors import graph_error
-from factorwind.estimation.summary import GainPass, GraphSummary, PowerCounts, drag_counts
+from factorwind.estimation.summary import FlagEpisode, GainPass, GraphSummary, PowerCounts, drag_counts
 
 if TYPE_CHECKING:
     from factorwind.calibration.model import Calibration
@@ -82,7 +83,7 @@ def _progress(method: str, inputs: GraphInputs, show: bool):
 
 
 def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: GraphSummary):
-    """(wind, covariance, update seconds or None, calibration states) of ``method``."""
+    """(wind, covariance, update seconds or None, calibration states, calibration variables) of ``method``."""
     inputs = builder.inputs
     if method == "smooth":
         passed = smooth_in_passes(flight, vehicle, cfg, calibration, builder, bar)
@@ -90,14 +91,47 @@ def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: Gra
         if passed.gain_pass is not None:
             summary.gain_pass = GainPass(*passed.gain_pass)
         s = passed.result
-        return s.wind, s.covariance, None, s.calibration
+        return s.wind, s.covariance, None, s.calibration, s.track
     r = run_online(builder, bar, ("now",) if method == "online" else ("lagged",))
     if method == "online":
         # stamped at the time the state stands for (its interval's middle, like PX4's timestamp_sample);
         # it exists `latency_seconds` later
         summary.latency_seconds = 0.5 * inputs.dt + inputs.power_delay
-        return r.now, r.now_cov, r.update_seconds, r.calibration
-    return r.lagged, r.lagged_cov, r.update_seconds, r.calibration
+        # judged at what each update knew, so that no flag depends on later data
+        return r.now, r.now_cov, r.update_seconds, r.calibration, r.calibration_now
+    return r.lagged, r.lagged_cov, r.update_seconds, r.calibration, r.calibration_track
+
+
+def _judge_solution(method, flight, vehicle, cfg, calibration, builder, summary: GraphSummary, solved):
+    """With ``consistency.enabled``: the verdict on a solution, and further solves without the faulty rotors'
+    power samples and with the failing drag down-weighted (:mod:`.monitor`) until a verdict asks for nothing
+    new (at most ``consistency.max_passes`` solves).  The flags are the final solution's verdict against the
+    unweighted inputs.  Returns (solution with the widened covariance, builder, flags)."""
+    if not cfg.consistency.enabled:
+        return solved, builder, None
+    causal, first_builder = method != "smooth", builder
+    frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, causal)
+    verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+    applied, first_wind = None, solved[0]
+    for _ in range(cfg.consistency.max_passes - 1):
+        if not verdict.asks_more(applied):
+            break
+        applied = verdict if applied is None else applied.merged(verdict)
+        builder = GraphBuilder(reweighted(first_builder.inputs, applied), cfg, vehicle)
+        solved = _solve(method, flight, vehicle, cfg, calibration, builder, None, summary)
+        verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+    flags = verdict.flags
+    if applied is not None:
+        flags = judge(first_builder, solved[0], solved[4], cfg, causal, frozen).flags
+    summary.excluded_power_samples = _power_samples(first_builder.inputs) - _power_samples(builder.inputs)
+    summary.flag_episodes = [FlagEpisode(e.flag, e.start, e.end) for e in episodes(flags, first_builder.inputs)]
+    wind, cov, *rest = solved
+    cov = cover_both(cov * verdict.scale[:, None, None], flags, first_wind, wind)
+    return (wind, cov, *rest), builder, flags
+
+
+def _power_samples(inputs: GraphInputs) -> int:
+    return sum(len(b) for b in inputs.power if b is not None)
 
 
 def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig | None = None,
@@ -117,7 +151,7 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
         raise EstimationError(f"{flight.path}: no vehicle.toml attachment; pass a vehicle file (--vehicle)")
     if calibration is not None:
         vehicle = calibration.apply(vehicle)
-    tic = time.perf_counter()
+    tic, flags = time.perf_counter(), None
     inputs = build_inputs(flight, vehicle, cfg, causal=(method != "smooth"), calibration=calibration)
     summary = GraphSummary(method, inputs.n_states, float(inputs.t_end[-1] - inputs.t_start[0]),
                            time.perf_counter() - tic, 0.0, sources=tuple(cfg.sources))
@@ -125,8 +159,9 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
     try:
         tic = time.perf_counter()
         builder = GraphBuilder(inputs, cfg, vehicle)
-        wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, cfg, calibration, builder, bar,
-                                                         summary)
+        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
+        solved, builder, flags = _judge_solution(method, flight, vehicle, cfg, calibration, builder, summary, solved)
+        wind, cov, timings, summary.calibration, _ = solved
         summary.solve_seconds = time.perf_counter() - tic
         cov, summary.considered = add_considers(wind, cov, inputs, cfg, vehicle,
                                                 force_bias_estimated=builder.chains.force_bias)
@@ -140,4 +175,4 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
     summary.notes = [note] if note else []
     if not np.all(np.isfinite(wind)):
         raise EstimationError("the estimate contains non-finite values; the data do not determine the wind")
-    return WindSeries(method, inputs.t_mid, wind, cov, summary, update_seconds=timings)
+    return WindSeries(method, inputs.t_mid, wind, cov, summary, update_seconds=timings, flags=flags)

@@ -15,7 +15,8 @@ TOPIC = {"online": "/wind/estimate", "fixed-lag": "/wind/smoothed", "smooth": "/
 @dataclass
 class WindSeries:
     """Wind estimates: ``t`` (K,) s since the flight's t0; ``wind`` (K,3) NED m/s; ``covariance`` (K,3,3)
-    (m/s)²; the run's ``summary``; ``update_seconds`` (K,) per online update, where there is one."""
+    (m/s)²; the run's ``summary``; ``update_seconds`` (K,) per online update, where there is one; ``flags``
+    (K lists of strings) the consistency tests' flags per estimate, or None where nothing was judged."""
 
     method: str
     t: np.ndarray
@@ -23,6 +24,7 @@ class WindSeries:
     covariance: np.ndarray
     summary: RunSummary
     update_seconds: np.ndarray | None = None
+    flags: list[list[str]] | None = None
 
     @property
     def topic(self) -> str:

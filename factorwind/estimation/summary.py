@@ -68,10 +68,21 @@ class GainPass:
 
 
 @dataclass
+class FlagEpisode:
+    """A run of wind-state intervals the consistency tests flagged: the flag (``"contact"``, ``"rotor 3
+    inconsistent"``, ...) from ``start`` to ``end`` (s since the flight's start)."""
+
+    flag: str
+    start: float
+    end: float
+
+
+@dataclass
 class GraphSummary(RunSummary):
     """The factor graph's summary: ``sources``; the online ``latency_seconds`` (s from an estimate's stamp
     to the data it needs) or the smoother's ``iterations``; sample counts; failed factor evaluations; the
-    last epoch's calibration states; the consider parameters' σ; notes."""
+    last epoch's calibration states; the consider parameters' σ; notes; the consistency tests' flagged
+    episodes and how many power samples of faulty rotors they excluded."""
 
     sources: tuple[str, ...] = ()
     latency_seconds: float | None = None
@@ -83,6 +94,8 @@ class GraphSummary(RunSummary):
     gain_pass: GainPass | None = None
     considered: ConsiderSigmas = field(default_factory=ConsiderSigmas)
     notes: list[str] = field(default_factory=list)
+    flag_episodes: list[FlagEpisode] = field(default_factory=list)
+    excluded_power_samples: int = 0
 
 
 def drag_counts(counts: InputCounts) -> DragCounts | None:
@@ -118,6 +131,10 @@ def report_lines(s: RunSummary) -> list[str]:
     if s.gain_pass is not None:
         lines.append(f"    (power gains from a whole-flight pass at an ESC low-pass of {s.gain_pass.esc_cutoff:g} Hz, "
                      "held there in the final smoothing)")
+    for e in s.flag_episodes:
+        lines.append(f"  flagged: {e.flag} from {e.start:.1f} to {e.end:.1f} s")
+    if s.excluded_power_samples:
+        lines.append(f"  {s.excluded_power_samples} rotor-power samples of faulty rotors excluded")
     for note in s.notes:
         lines.append(f"  note: {note}")
     if s.factor_failures:

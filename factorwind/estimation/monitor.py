@@ -1,0 +1,207 @@
+"""The estimate's judge: sensor faults, inconsistent sources, contact flags, and what they do to the estimate.
+
+After a solve (:mod:`.run`), :func:`judge` takes the windowed tests of :mod:`.consistency` and the
+frozen-telemetry test of :func:`frozen_rotors` and decides per wind-state interval k:
+
+* a rotor whose raw ESC current or speed repeats one value for ``consistency.frozen_seconds``
+  (a stuck or zero-filled channel), or whose power test fails while the other rotors' pass
+  (its mean e² above ``consistency.rotor_outlier`` × their median), has a sensor fault: flagged
+  ``"rotor i current frozen"`` / ``"rotor i inconsistent"`` and its power samples excluded in a
+  second solve (``excluded``);
+* drag failing while at least half the rotors pass: ``"contact"`` (the power factors do not
+  depend on an external force, the drag factors do: they disagree);
+* drag failing without power, or with most rotors failing too: ``"ambiguous: contact or wind"``;
+  the covariance then also covers the wind the drag alone would give (:func:`cover_both`);
+* a failing drag source is down-weighted in the second solve: its σ in the interval times
+  √(observed variance ratio), so that a contact force does not become wind (nor a force bias or
+  power gain through it); the wind there then rests on the power factors and the wind process,
+  and its covariance says so;
+* every other failing source that stays in the graph widens the interval's covariance by its
+  observed variance ratio.
+
+Online the tests use trailing windows and every decision at k uses data up to k only.  The first
+``solver.lag`` s are not judged (the wind state is still converging from its prior).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from factorwind.estimation.consistency import DRAG, Track, interval_statistics, rotor_source, windowed_test
+from factorwind.estimation.inputs import GraphInputs, state_index
+
+if TYPE_CHECKING:
+    from factorwind.estimation.config import EstimatorConfig
+    from factorwind.estimation.graph import GraphBuilder
+    from factorwind.flightlog.flight import Flight
+
+CONTACT = "contact"
+AMBIGUOUS = "ambiguous: contact or wind"
+
+
+@dataclass(frozen=True)
+class Episode:
+    """A run of intervals carrying one flag: from ``start`` to ``end`` (s since the flight's start)."""
+
+    flag: str
+    start: float
+    end: float
+
+
+@dataclass
+class Verdict:
+    """Per interval: ``flags`` (K lists of strings), the covariance ``scale`` (K,) to apply, the rotors
+    ``excluded`` (K, n) bool from the power factors, the drag σ's ``drag_scale`` (K,) for a second solve;
+    and the flags' ``episodes``."""
+
+    flags: list[list[str]]
+    scale: np.ndarray
+    excluded: np.ndarray
+    drag_scale: np.ndarray
+    episodes: list[Episode] = field(default_factory=list)
+
+    def asks_more(self, applied: Verdict | None) -> bool:
+        """Whether this verdict excludes power samples ``applied`` does not, or down-weights drag again."""
+        new = self.excluded if applied is None else self.excluded & ~applied.excluded
+        return bool(new.any() or np.any(self.drag_scale > 1.0))
+
+    def merged(self, later: Verdict) -> Verdict:
+        """What to apply after ``later``'s solve: both verdicts' exclusions, each drag σ scaled by both."""
+        flags = [sorted(set(a) | set(b)) for a, b in zip(self.flags, later.flags, strict=True)]
+        return Verdict(flags, later.scale, self.excluded | later.excluded, self.drag_scale * later.drag_scale)
+
+
+def _run_lengths(x: np.ndarray, t: np.ndarray, causal: bool) -> np.ndarray:
+    """Per sample of ``x`` (N,), how long (s) its value has repeated (causal) or its run of equal values lasts."""
+    new = np.r_[True, x[1:] != x[:-1]]
+    run = np.cumsum(new) - 1
+    start = t[np.flatnonzero(new)][run]
+    if causal:
+        return t - start
+    last = np.r_[np.flatnonzero(new)[1:] - 1, len(x) - 1]
+    return t[last][run] - start
+
+
+def frozen_rotors(flight: Flight, inputs: GraphInputs, seconds: float, causal: bool) -> dict[str, np.ndarray]:
+    """Intervals (K, n) bool where a rotor's raw ESC ``current`` or ``rotor_speed`` has been frozen ≥ ``seconds``."""
+    esc, K = flight.esc, inputs.n_states
+    out: dict[str, np.ndarray] = {}
+    if esc is None or not inputs.has_power:
+        return out
+    k = state_index(esc.t - inputs.power_delay, inputs.t_start[0], inputs.dt, K)
+    for name in ("current", "rotor_speed"):
+        x = np.asarray(getattr(esc, name), dtype=float)
+        mask = np.zeros((K, x.shape[1]), bool)
+        for i in range(x.shape[1]):
+            frozen = _run_lengths(x[:, i], esc.t, causal) >= seconds
+            mask[k[frozen], i] = True
+        out[name] = mask
+    return out
+
+
+def reweighted(inputs: GraphInputs, verdict: Verdict) -> GraphInputs:
+    """A copy of ``inputs`` without the excluded rotors' power samples and with the drag σ scaled per interval."""
+    out = without_rotors(inputs, verdict.excluded)
+    d = inputs.drag
+    if d is not None and np.any(verdict.drag_scale > 1.0):
+        s = verdict.drag_scale
+        out = replace(out, drag=replace(d, sigma=d.sigma * s[:, None], accel_sigma=d.accel_sigma * s[:, None]))
+    return out
+
+
+def without_rotors(inputs: GraphInputs, excluded: np.ndarray) -> GraphInputs:
+    """A copy of ``inputs`` whose power blocks drop the samples of the rotors ``excluded`` (K, n) per interval."""
+    power = list(inputs.power)
+    for k in np.flatnonzero(excluded.any(axis=1)):
+        block = power[k]
+        if block is None or block.rotor is None:
+            continue
+        keep = ~excluded[k][block.rotor]
+        if keep.all():
+            continue
+        arrays = {name: getattr(block, name)[keep] for name in ("world_to_rotor", "rotor_motion", "v_h", "p_meas",
+                                                                "sigma", "area", "rotor", "sigma_rest", "speed_meas",
+                                                                "vh_speed") if getattr(block, name) is not None}
+        power[k] = replace(block, **arrays) if keep.any() else None
+    return replace(inputs, power=power)
+
+
+def cover_both(covariance: np.ndarray, flags: list[list[str]], drag_wind: np.ndarray,
+               wind: np.ndarray) -> np.ndarray:
+    """``covariance`` (K,3,3) plus d dᵀ, d = ``drag_wind`` − ``wind`` (K,3) NED m/s, where an interval is flagged
+    ambiguous: one σ then reaches from the estimate (a contact) to the wind that the drag alone reads."""
+    out = covariance.copy()
+    amb = np.array([AMBIGUOUS in row for row in flags], dtype=bool)
+    d = drag_wind[amb] - wind[amb]
+    out[amb] += d[:, :, None] * d[:, None, :]
+    return out
+
+
+def episodes(flags: list[list[str]], inputs: GraphInputs) -> list[Episode]:
+    """The runs of consecutive intervals carrying each flag, in order of their start."""
+    out = []
+    for flag in sorted({f for row in flags for f in row}):
+        on = np.array([flag in row for row in flags])
+        edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            out.append(Episode(flag, float(inputs.t_start[a]), float(inputs.t_end[b - 1])))
+    return sorted(out, key=lambda e: (e.start, e.flag))
+
+
+def _rotor_decisions(test, n: int, outlier: float) -> np.ndarray:
+    """(K, n) bool: rotors whose power test fails while they stand out from the others."""
+    if n == 0:
+        return np.zeros((len(test.ratio), 0), bool)
+    v = test.variance_ratio[:, :n]
+    seen = np.isfinite(v)
+    typical = np.full((len(v), 1), np.inf)
+    rows = seen.any(axis=1)
+    typical[rows, 0] = np.nanmedian(v[rows], axis=1)
+    return test.fails[:, :n] & (np.nan_to_num(v) > outlier * typical)
+
+
+def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorConfig,
+          causal: bool, frozen: dict[str, np.ndarray]) -> Verdict:
+    """The verdict on the estimate ``wind`` (K,3) NED m/s of ``builder``'s graph (see the module docstring)."""
+    c, inputs = cfg.consistency, builder.inputs
+    K = inputs.n_states
+    width = max(1, int(round(c.window * cfg.state_rate)))
+    stats, power = interval_statistics(builder, wind, track)
+    test = windowed_test(stats, power, width, causal, c.false_alarm, c.power_gate)
+    n = 0 if power is None else power.sums.shape[1]
+    judged = inputs.t_start - inputs.t_start[0] >= cfg.solver.lag
+    fails = test.fails & judged[:, None]
+    outlier = _rotor_decisions(test, n, c.rotor_outlier) & judged[:, None]
+    excluded = outlier.copy()
+    for mask in frozen.values():
+        excluded |= mask
+    flags: list[list[str]] = [[] for _ in range(K)]
+    for name, mask in frozen.items():
+        for k, i in zip(*np.nonzero(mask), strict=True):
+            flags[k].append(f"{rotor_source(i)} {name.replace('_', ' ')} frozen")
+    for k, i in zip(*np.nonzero(outlier & ~excluded_by(frozen, outlier.shape)), strict=True):
+        flags[k].append(f"{rotor_source(i)} inconsistent")
+    d, drag_scale = test.column(DRAG), np.ones(K)
+    widened = fails.copy()
+    widened[:, :n] &= ~excluded
+    if d is not None:
+        passing = ~fails[:, :n] & ~excluded & np.isfinite(test.ratio[:, :n])
+        for k in np.flatnonzero(fails[:, d]):
+            # the power factors do not depend on an external force: agreeing with the wind the drag
+            # contradicts, they tell a contact; failing too (or absent), a wind change is as likely
+            flags[k].append(CONTACT if n and passing[k].sum() * 2 >= n else AMBIGUOUS)
+        drag_scale = np.where(fails[:, d], np.sqrt(np.nan_to_num(test.variance_ratio[:, d], nan=1.0)), 1.0)
+        widened[:, d] = False  # down-weighted instead
+    scale = np.where(widened, np.nan_to_num(test.variance_ratio, nan=1.0), 1.0).max(axis=1, initial=1.0)
+    return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), episodes(flags, inputs))
+
+
+def excluded_by(frozen: dict[str, np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
+    """(K, n) bool: where any frozen-telemetry mask is set."""
+    out = np.zeros(shape, bool)
+    for mask in frozen.values():
+        out |= mask
+    return out
