@@ -120,6 +120,32 @@ def plot_title(est, estimate_path) -> str:
     return Path(source).name if source else Path(estimate_path).name
 
 
+def flagged(metadata: dict) -> dict[str, list[dict]]:
+    """The consistency tests' flagged episodes per estimate topic, from an estimate file's ``summary`` metadata."""
+    from factorwind.estimation.series import TOPIC
+
+    try:
+        summary = json.loads(metadata.get("summary") or "{}")
+    except (TypeError, ValueError):
+        return {}
+    out = {}
+    for method, s in summary.items() if isinstance(summary, dict) else ():
+        episodes = s.get("flag_episodes") if isinstance(s, dict) else None
+        if method in TOPIC and isinstance(episodes, list):
+            out[TOPIC[method]] = episodes
+    return out
+
+
+def flag_lines(flags: dict[str, list[dict]]) -> list[str]:
+    """One line per flagged episode (``/wind/estimate: contact from 20.0 to 23.4 s``), or that none was."""
+    lines = []
+    for topic, episodes in sorted(flags.items()):
+        lines += [f"{topic}: {e['flag']} from {e['start']:.1f} to {e['end']:.1f} s" for e in episodes]
+        if not episodes:
+            lines.append(f"{topic}: no contact or fault flagged")
+    return lines
+
+
 def run(args):
     from factorwind.evaluation import format_table
     from factorwind.outputs import OutputSet
@@ -138,10 +164,16 @@ def run(args):
             title = f"{name}: wind estimate against " + (
                 "its true wind" if source is truth else f"the true wind in {Path(args.truth).name}")
             plot_wind(png, series, truth=(truth.wind_truth.t, truth.wind_truth.wind), power=power, title=title)
+    flags = flagged(est.metadata)
     if args.json:
+        for topic, episodes in flags.items():
+            if topic in results:
+                results[topic]["flags"] = episodes
         print(json.dumps(results, indent=2))
     else:
         print(format_table(results))
+        for line in flag_lines(flags):
+            print(f"flagged {line}" if " from " in line else line)
     if args.plot:
         print(f"wrote {args.plot}", file=sys.stderr)
     return 0

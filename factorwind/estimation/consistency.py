@@ -128,12 +128,11 @@ def interval_statistics(builder: GraphBuilder, wind: np.ndarray,
 
 
 def window_sum(x: np.ndarray, width: int, causal: bool) -> np.ndarray:
-    """Σ of ``x`` (K, ...) over a window of ``width`` intervals: trailing (causal) or centred; vectorised."""
+    """Σ of ``x`` (K, ...) over a window of ``width`` intervals: trailing (causal) or centred, cut at the ends."""
     c = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)])
-    K = len(x)
-    end = np.arange(1, K + 1) if causal else np.minimum(np.arange(K) + width // 2 + 1, K)
-    start = np.maximum(end - width, 0)
-    return c[end] - c[start]
+    k = np.arange(len(x))
+    first = k - (width - 1) if causal else k - (width - 1) // 2
+    return c[np.minimum(first + width, len(x))] - c[np.maximum(first, 0)]
 
 
 @dataclass(frozen=True)

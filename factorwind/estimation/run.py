@@ -102,27 +102,53 @@ def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: Gra
     return r.lagged, r.lagged_cov, r.update_seconds, r.calibration, r.calibration_track
 
 
-def _judge_solution(method, flight, vehicle, cfg, calibration, builder, summary: GraphSummary, solved):
-    """With ``consistency.enabled``: the verdict on a solution, and further solves without the faulty rotors'
-    power samples and with the failing drag down-weighted (:mod:`.monitor`) until a verdict asks for nothing
-    new (at most ``consistency.max_passes`` solves).  The flags are the final solution's verdict against the
-    unweighted inputs.  Returns (solution with the widened covariance, builder, flags)."""
-    if not cfg.consistency.enabled:
-        return solved, builder, None
-    causal, first_builder = method != "smooth", builder
-    frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, causal)
+def _reweighting_passes(method, flight, vehicle, cfg, calibration, builder, summary: GraphSummary, solved, frozen):
+    """Solves without the faulty rotors' power samples and with the failing drag down-weighted
+    (:mod:`.monitor`), each judged, until a verdict asks for nothing new (at most ``consistency.max_passes``
+    solves in all).  Returns (what was applied or None, the last solution, its builder, its verdict)."""
+    causal, inputs = method != "smooth", builder.inputs
     verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
-    applied, first_wind = None, solved[0]
+    applied = None
     for _ in range(cfg.consistency.max_passes - 1):
         if not verdict.asks_more(applied):
             break
         applied = verdict if applied is None else applied.merged(verdict)
-        builder = GraphBuilder(reweighted(first_builder.inputs, applied), cfg, vehicle)
+        builder = GraphBuilder(reweighted(inputs, applied), cfg, vehicle)
         solved = _solve(method, flight, vehicle, cfg, calibration, builder, None, summary)
         verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
-    flags = verdict.flags
-    if applied is not None:
-        flags = judge(first_builder, solved[0], solved[4], cfg, causal, frozen).flags
+    return applied, solved, builder, verdict
+
+
+def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: GraphSummary):
+    """:func:`_solve`, judged with ``consistency.enabled``: returns (solution with the widened covariance,
+    builder, flags per interval or None).
+
+    Online the passes run on the method itself.  Smoothing takes what to exclude and down-weight from
+    the same passes run causally (a whole-flight solve would spread a contact over the wind before a
+    test could see it), then smooths once with that applied.  The flags are the final solution's
+    verdict against the unweighted inputs.
+    """
+    if not cfg.consistency.enabled:
+        return _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary), builder, None
+    causal, first_builder = method != "smooth", builder
+    frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, causal)
+    if causal:
+        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
+        first_wind = solved[0]
+        applied, solved, builder, verdict = _reweighting_passes(method, flight, vehicle, cfg, calibration, builder,
+                                                                summary, solved, frozen)
+    else:
+        online = GraphBuilder(build_inputs(flight, vehicle, cfg, causal=True, calibration=calibration), cfg, vehicle)
+        scratch = GraphSummary("online", 0, 0.0, 0.0, 0.0)
+        solved = _solve("online", flight, vehicle, cfg, calibration, online, None, scratch)
+        first_wind = solved[0]
+        applied, *_ = _reweighting_passes("online", flight, vehicle, cfg, calibration, online, scratch, solved,
+                                          frozen_rotors(flight, online.inputs, cfg.consistency.frozen_seconds, True))
+        if applied is not None:
+            builder = GraphBuilder(reweighted(builder.inputs, applied), cfg, vehicle)
+        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
+        verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+    flags = verdict.flags if applied is None else judge(first_builder, solved[0], solved[4], cfg, causal, frozen).flags
     summary.excluded_power_samples = _power_samples(first_builder.inputs) - _power_samples(builder.inputs)
     summary.flag_episodes = [FlagEpisode(e.flag, e.start, e.end) for e in episodes(flags, first_builder.inputs)]
     wind, cov, *rest = solved
@@ -159,8 +185,7 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
     try:
         tic = time.perf_counter()
         builder = GraphBuilder(inputs, cfg, vehicle)
-        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
-        solved, builder, flags = _judge_solution(method, flight, vehicle, cfg, calibration, builder, summary, solved)
+        solved, builder, flags = _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
         wind, cov, timings, summary.calibration, _ = solved
         summary.solve_seconds = time.perf_counter() - tic
         cov, summary.considered = add_considers(wind, cov, inputs, cfg, vehicle,
