@@ -123,9 +123,10 @@ def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, s
     """:func:`_solve`, judged with ``consistency.enabled``: returns (solution with the widened covariance,
     builder, flags per interval or None).
 
-    Online the passes run on the method itself.  Smoothing takes what to exclude and down-weight from
-    the same passes run causally (a whole-flight solve would spread a contact over the wind before a
-    test could see it), then smooths once with that applied.  The flags are the final solution's
+    Online the passes run on the method itself.  When the smoothed solution fails a test, smoothing
+    takes what to exclude and down-weight from the same passes run causally (a whole-flight solve
+    spreads a contact over the wind before a centred test sees all of it), then smooths again with
+    that applied.  The flags are the final solution's
     verdict against the unweighted inputs.
     """
     if not cfg.consistency.enabled:
@@ -138,16 +139,21 @@ def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, s
         applied, solved, builder, verdict = _reweighting_passes(method, flight, vehicle, cfg, calibration, builder,
                                                                 summary, solved, frozen)
     else:
-        online = GraphBuilder(build_inputs(flight, vehicle, cfg, causal=True, calibration=calibration), cfg, vehicle)
-        scratch = GraphSummary("online", 0, 0.0, 0.0, 0.0)
-        solved = _solve("online", flight, vehicle, cfg, calibration, online, None, scratch)
-        first_wind = solved[0]
-        applied, *_ = _reweighting_passes("online", flight, vehicle, cfg, calibration, online, scratch, solved,
-                                          frozen_rotors(flight, online.inputs, cfg.consistency.frozen_seconds, True))
+        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
+        first_wind, applied = solved[0], None
+        verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+        if verdict.asks_more(None):
+            online = GraphBuilder(build_inputs(flight, vehicle, cfg, causal=True, calibration=calibration), cfg,
+                                  vehicle)
+            scratch = GraphSummary("online", 0, 0.0, 0.0, 0.0)
+            applied, *_ = _reweighting_passes(
+                "online", flight, vehicle, cfg, calibration, online, scratch,
+                _solve("online", flight, vehicle, cfg, calibration, online, None, scratch),
+                frozen_rotors(flight, online.inputs, cfg.consistency.frozen_seconds, True))
         if applied is not None:
             builder = GraphBuilder(reweighted(builder.inputs, applied), cfg, vehicle)
-        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
-        verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+            solved = _solve(method, flight, vehicle, cfg, calibration, builder, None, summary)
+            verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
     flags = verdict.flags if applied is None else judge(first_builder, solved[0], solved[4], cfg, causal, frozen).flags
     summary.excluded_power_samples = _power_samples(first_builder.inputs) - _power_samples(builder.inputs)
     summary.flag_episodes = [FlagEpisode(e.flag, e.start, e.end) for e in episodes(flags, first_builder.inputs)]

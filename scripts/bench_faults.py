@@ -1,0 +1,133 @@
+"""Issue 17's figures: contacts and sensor faults against the same flight without them, and false flags.
+
+    python scripts/bench_faults.py                          # judge seeds 3 and 5, online and smooth
+    python scripts/bench_faults.py --seeds 3 --methods online
+    python scripts/bench_faults.py --clean-seeds 2-22       # the false-flag check on all validation seeds
+
+Calibrates as the demo does (``paper-training`` seed 7, 180 s), then per seed flies the ``contact``
+scenario (a 15 N push for 3 s, a 5 N tether for 20 s, a 50 N collision for 50 ms, rotor 2's
+current stuck for 20 s, over the ``gusts`` flight) and its twin without the faults, and estimates
+both (power + drag, the calibration's settings), with the consistency tests on.  Per fault it
+prints: the largest wind error in the fault's window (+2 s) minus the twin's (m/s, horizontal
+and vertical), when the first flag came after the fault's start (s), the 2σ coverage in the
+window; for the stuck ESC the vertical RMSE over the window against the twin's.  Then drag only:
+the push window's 2σ coverage and its flag.  Then false flags: on the twin, on ``steps`` and on
+``paper-validation`` flights (``--clean-seeds``, default 2-4), and the real-time factor with the
+tests on and off.  Seed 11 was used to choose the settings; do not judge on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_estimator_seeds import seed_list  # noqa: E402
+
+MARGIN = 2.0  # s after a fault's end still counted as its window (the estimate recovers)
+
+
+def calibrated():
+    from factorwind.calibration import calibrate
+    from factorwind.demo import TRAINING
+    from factorwind.sim import simulate
+
+    with tempfile.TemporaryDirectory() as tmp:
+        simulate(TRAINING["scenario"], seed=TRAINING["seed"], duration=TRAINING["duration"]).write(f"{tmp}/t.mcap")
+        from factorwind.flightlog import read_flight
+
+        cal, _ = calibrate([read_flight(f"{tmp}/t.mcap", required=("/imu", "/pose", "/esc", "/wind/truth"))])
+    return cal
+
+
+def run(flight, cal, method, **settings):
+    from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
+
+    cfg = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))).with_settings(
+        {**cal.config_changes(), **settings})
+    tic = time.perf_counter()
+    s = estimate(flight, method=method, config=cfg, calibration=cal)
+    return s, time.perf_counter() - tic
+
+
+def errors(s, flight):
+    tr = flight.wind_truth
+    truth = np.column_stack([np.interp(s.t, tr.t, tr.wind[:, i]) for i in range(3)])
+    return s.wind - truth
+
+
+def fault_rows(s, twin_s, flight, twin):
+    e, e0 = np.abs(errors(s, flight)), np.abs(errors(twin_s, twin))
+    rows = []
+    for f in json.loads(flight.metadata["faults"]):
+        win = (s.t >= f["start"]) & (s.t < f["end"] + MARGIN)
+        later = [ep.start - f["start"] for ep in s.summary.flag_episodes if f["start"] - 1.0 <= ep.start <= f["end"]]
+        dh = np.max(np.hypot(e[win, 0], e[win, 1])) - np.max(np.hypot(e0[win, 0], e0[win, 1]))
+        dv = np.max(e[win, 2]) - np.max(e0[win, 2])
+        cover = np.mean(e[win] < 2 * s.sigma[win])
+        first = f"{min(later):+.2f} s" if later else "not flagged"
+        flags = sorted({ep.flag for ep in s.summary.flag_episodes if f["start"] - 1.0 <= ep.start <= f["end"]})
+        row = f"  {f['kind']:<10} {f['start']:6.2f}-{f['end']:6.2f} s: extra error h {dh:+.2f} v {dv:+.2f} m/s, " \
+              f"first flag {first}, 2σ coverage {cover:.2f}; {flags}"
+        if f["kind"] == "stuck-esc":
+            rmse = np.sqrt(np.mean(e[win, 2] ** 2)) / np.sqrt(np.mean(e0[win, 2] ** 2))
+            row += f"; vertical RMSE {rmse:.2f}x the twin's"
+        rows.append(row)
+    return rows
+
+
+def false_flags(cal, methods, clean_seeds, contact_seeds):
+    from factorwind.sim import simulate
+
+    flights = [(f"contact twin seed {s}", simulate("contact", seed=s, faults=()).flight()) for s in contact_seeds]
+    flights += [(f"steps seed {s}", simulate("steps", seed=s).flight()) for s in contact_seeds[:1]]
+    flights += [(f"paper-validation seed {s}", simulate("paper-validation", seed=s).flight()) for s in clean_seeds]
+    for name, flight in flights:
+        for method in methods:
+            on, t_on = run(flight, cal, method)
+            off, t_off = run(flight, cal, method, **{"consistency.enabled": False})
+            e_on, e_off = errors(on, flight), errors(off, flight)
+            r_on, r_off = np.sqrt(np.mean(e_on**2, 0)), np.sqrt(np.mean(e_off**2, 0))
+            print(f"  {name} {method}: {len(on.summary.flag_episodes)} flagged "
+                  f"{[(e.flag, round(e.start, 1)) for e in on.summary.flag_episodes][:4]}; RMSE N/E/D on "
+                  f"{np.round(r_on, 3).tolist()} off {np.round(r_off, 3).tolist()}; "
+                  f"real-time factor on {on.summary.real_time_factor:.0f}x off {off.summary.real_time_factor:.0f}x")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", type=seed_list, default=[3, 5], help="contact-scenario seeds (default 3,5)")
+    p.add_argument("--clean-seeds", type=seed_list, default=[2, 3, 4], help="paper-validation seeds (default 2-4)")
+    p.add_argument("--methods", default="online,smooth")
+    args = p.parse_args(argv)
+    from factorwind.sim import simulate
+
+    methods = args.methods.split(",")
+    cal = calibrated()
+    for seed in args.seeds:
+        flight = simulate("contact", seed=seed).flight()
+        twin = simulate("contact", seed=seed, faults=()).flight()
+        for method in methods:
+            s, _ = run(flight, cal, method)
+            s0, _ = run(twin, cal, method)
+            print(f"contact seed {seed}, {method}, power + drag:")
+            print("\n".join(fault_rows(s, s0, flight, twin)))
+        d, _ = run(flight, cal, "online", sources=("drag",))
+        push = next(f for f in json.loads(flight.metadata["faults"]) if f["kind"] == "push")
+        win = (d.t >= push["start"]) & (d.t < push["end"])
+        cover = np.mean(np.abs(errors(d, flight))[win, :2] < 2 * d.sigma[win, :2])
+        flags = sorted({f for k in np.flatnonzero(win) for f in d.flags[k]})
+        print(f"contact seed {seed}, online, drag only: push window horizontal 2σ coverage {cover:.2f}, flags {flags}")
+    print("false flags (fault-free flights):")
+    false_flags(cal, methods, args.clean_seeds, args.seeds)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
