@@ -209,7 +209,7 @@ class ConsistencySettings:
                                 meaning="power: a rotor fails above this mean squared whitened residual")
     rotor_outlier: float = setting(10.0, unit="1", check=_POS,
                                    meaning="a failing rotor is faulty above this many times the rotors' median")
-    max_passes: int = setting(3, unit="", check=Check("integer>=1"),
+    max_passes: int = setting(10, unit="", check=Check("integer>=1"),
                               meaning="solves at most, each judged, with its faulty sources excluded or down-weighted")
     frozen_seconds: float = setting(0.5, unit="s", check=_POS,
                                     meaning="a rotor's ESC current or speed repeating one value this long is frozen")

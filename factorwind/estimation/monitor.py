@@ -8,10 +8,11 @@ frozen-telemetry test of :func:`frozen_rotors` and decides per wind-state interv
   (its mean e² above ``consistency.rotor_outlier`` × their median), has a sensor fault: flagged
   ``"rotor i current frozen"`` / ``"rotor i inconsistent"`` and its power samples excluded in a
   second solve (``excluded``);
-* drag failing while at least half the rotors pass: ``"contact"`` (the power factors do not
-  depend on an external force, the drag factors do: they disagree);
-* drag failing without power, or with most rotors failing too: ``"ambiguous: contact or wind"``;
-  the covariance then also covers the wind the drag alone would give (:func:`cover_both`);
+* drag failing together with most rotors: ``"contact"`` (the power factors do not depend on an
+  external force, the drag factors do: the wind the drag pulls the estimate to is not the power's);
+  drag failing while the power agrees is the estimate lagging a wind change: wind, not flagged;
+* drag failing without power: ``"ambiguous: contact or wind"``; the covariance then also covers
+  the wind the drag alone would give (:func:`cover_both`);
 * a failing drag source is down-weighted in the second solve: its σ in the interval times
   √(observed variance ratio), so that a contact force does not become wind (nor a force bias or
   power gain through it); the wind there then rests on the power factors and the wind process,
@@ -30,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from factorwind.estimation.consistency import DRAG, Track, interval_statistics, rotor_source, windowed_test
+from factorwind.estimation.consistency import DRAG, Track, interval_statistics, rotor_source, window_sum, windowed_test
 from factorwind.estimation.inputs import GraphInputs, state_index
 
 if TYPE_CHECKING:
@@ -163,9 +164,40 @@ def _rotor_decisions(test, n: int, outlier: float) -> np.ndarray:
     return test.fails[:, :n] & (np.nan_to_num(v) > outlier * typical)
 
 
+def _contact(fails: np.ndarray, excluded: np.ndarray, present: np.ndarray, d: int, n: int,
+             applied: Verdict | None, width: int) -> np.ndarray:
+    """(K,) bool: intervals whose failing drag is taken for a contact (and down-weighted).
+
+    An episode starts where the drag fails and most rotors with data fail too: the wind that
+    follows the drag is not the one the power (independent of contacts) sees.  Where the power
+    agrees with the drag-following wind, the drag fails only because the estimate lags a wind
+    change: that is wind.  Without power the two cannot be told apart (ambiguous) and every failing
+    interval counts.  An episode goes on while the drag fails next to where it was down-weighted.
+    """
+    drag = fails[:, d]
+    if n:
+        failing = (fails[:, :n] & ~excluded).sum(axis=1)
+        power_fails = failing * 2 > (present & ~excluded).sum(axis=1)
+        # a push is taken up by the wind estimate within a few updates; the power fails once it has
+        # been (a wind change it would agree with): the episode starts where the drag began failing,
+        # at most one window before the power did
+        recent = window_sum(drag.astype(float)[:, None], width, True)[:, 0] > 0
+        onset = (drag | recent) & power_fails
+        soon = window_sum(onset[::-1].astype(float)[:, None], width, True)[::-1, 0] > 0
+        onset |= drag & soon
+    else:
+        onset = drag
+    if applied is None:
+        return onset
+    before = applied.drag_scale > 1.0
+    near = before | np.r_[False, before[:-1]]
+    return onset | (drag & near)
+
+
 def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorConfig,
-          causal: bool, frozen: dict[str, np.ndarray]) -> Verdict:
-    """The verdict on the estimate ``wind`` (K,3) NED m/s of ``builder``'s graph (see the module docstring)."""
+          causal: bool, frozen: dict[str, np.ndarray], applied: Verdict | None = None) -> Verdict:
+    """The verdict on the estimate ``wind`` (K,3) NED m/s of ``builder``'s graph (see the module docstring);
+    ``applied``: what the solve had excluded and down-weighted (contact episodes go on next to it)."""
     c, inputs = cfg.consistency, builder.inputs
     K = inputs.n_states
     width = max(1, int(round(c.window * cfg.state_rate)))
@@ -188,13 +220,11 @@ def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorC
     widened = fails.copy()
     widened[:, :n] &= ~excluded
     if d is not None:
-        passing = ~fails[:, :n] & ~excluded & np.isfinite(test.ratio[:, :n])
-        for k in np.flatnonzero(fails[:, d]):
-            # the power factors do not depend on an external force: agreeing with the wind the drag
-            # contradicts, they tell a contact; failing too (or absent), a wind change is as likely
-            flags[k].append(CONTACT if n and passing[k].sum() * 2 >= n else AMBIGUOUS)
-        drag_scale = np.where(fails[:, d], np.sqrt(np.nan_to_num(test.variance_ratio[:, d], nan=1.0)), 1.0)
-        widened[:, d] = False  # down-weighted instead
+        contact = _contact(fails, excluded, np.isfinite(test.ratio[:, :n]), d, n, applied, width)
+        for k in np.flatnonzero(contact):
+            flags[k].append(CONTACT if n else AMBIGUOUS)
+        drag_scale = np.where(contact, np.sqrt(np.nan_to_num(test.variance_ratio[:, d], nan=1.0)), 1.0)
+        widened[contact, d] = False  # down-weighted instead
     scale = np.where(widened, np.nan_to_num(test.variance_ratio, nan=1.0), 1.0).max(axis=1, initial=1.0)
     return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), episodes(flags, inputs))
 

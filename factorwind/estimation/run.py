@@ -23,7 +23,7 @@ from factorwind.estimation.consider import add_considers
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.measurements import build_inputs
-from factorwind.estimation.monitor import cover_both, episodes, frozen_rotors, judge, reweighted
+from factorwind.estimation.monitor import AMBIGUOUS, CONTACT, cover_both, episodes, frozen_rotors, judge, reweighted
 from factorwind.estimation.online import run_online
 from factorwind.estimation.series import WindSeries
 from factorwind.estimation.smoothing import smooth_in_passes
@@ -115,7 +115,7 @@ def _reweighting_passes(method, flight, vehicle, cfg, calibration, builder, summ
         applied = verdict if applied is None else applied.merged(verdict)
         builder = GraphBuilder(reweighted(inputs, applied), cfg, vehicle)
         solved = _solve(method, flight, vehicle, cfg, calibration, builder, None, summary)
-        verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+        verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen, applied)
     return applied, solved, builder, verdict
 
 
@@ -154,7 +154,11 @@ def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, s
             builder = GraphBuilder(reweighted(builder.inputs, applied), cfg, vehicle)
             solved = _solve(method, flight, vehicle, cfg, calibration, builder, None, summary)
             verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
-    flags = verdict.flags if applied is None else judge(first_builder, solved[0], solved[4], cfg, causal, frozen).flags
+    flags = verdict.flags
+    if applied is not None:  # the final solution's rotor flags against the unweighted inputs, and the contacts taken
+        final = judge(first_builder, solved[0], solved[4], cfg, causal, frozen).flags
+        flags = [sorted({f for f in a if f not in (CONTACT, AMBIGUOUS)} | {f for f in b if f in (CONTACT, AMBIGUOUS)})
+                 for a, b in zip(final, applied.flags, strict=True)]
     summary.excluded_power_samples = _power_samples(first_builder.inputs) - _power_samples(builder.inputs)
     summary.flag_episodes = [FlagEpisode(e.flag, e.start, e.end) for e in episodes(flags, first_builder.inputs)]
     wind, cov, *rest = solved
