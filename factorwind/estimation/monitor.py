@@ -8,20 +8,24 @@ frozen-telemetry test of :func:`frozen_rotors` and decides per wind-state interv
   (its mean e² above ``consistency.rotor_outlier`` × their median), has a sensor fault: flagged
   ``"rotor i current frozen"`` / ``"rotor i inconsistent"`` and its power samples excluded in a
   second solve (``excluded``);
-* drag failing together with most rotors: ``"contact"`` (the power factors do not depend on an
-  external force, the drag factors do: the wind the drag pulls the estimate to is not the power's);
+* drag failing together with most rotors, or within one window before they fail:
+  ``"contact"`` (the power factors do not depend on an external force, the drag factors do: the
+  wind the drag pulls the estimate to is not the power's);
   drag failing while the power agrees is the estimate lagging a wind change: wind, not flagged;
 * drag failing without power: ``"ambiguous: contact or wind"``; the covariance then also covers
   the wind the drag alone would give (:func:`cover_both`);
-* a failing drag source is down-weighted in the second solve: its σ in the interval times
+* a contact's drag is down-weighted in the next solve: its σ in the interval times
   √(observed variance ratio), so that a contact force does not become wind (nor a force bias or
   power gain through it); the wind there then rests on the power factors and the wind process,
   and its covariance says so;
 * every other failing source that stays in the graph widens the interval's covariance by its
   observed variance ratio.
 
-Online the tests use trailing windows and every decision at k uses data up to k only.  The first
-``solver.lag`` s are not judged (the wind state is still converging from its prior).
+Online the tests use trailing windows and the calibration values each update knew; every decision
+at k uses data up to k, except that a contact episode is dated back to where the drag began
+failing, at most one window before the power's verdict (those estimates are then not what a live
+estimator would have given at the time).  The first ``solver.lag`` s are not judged (the wind
+state is still converging from its prior).
 """
 
 from __future__ import annotations
