@@ -293,11 +293,13 @@ _STREAM_SECONDS = 10.0  # s per read window; the estimator's blocks of intervals
 
 def _streamable(args) -> bool:
     """Whether the windowed online path does all that this run asks: it has no whole-flight passes (the
-    learned wind walk, the refit when estimated drag parameters are out of bounds)."""
+    learned wind walk, the refit when estimated drag parameters are out of bounds, the consistency tests'
+    re-solves)."""
     states = (args.self_calibration or "").split(",")
-    learn = any(item.replace(" ", "").lower() in ("wind.learn_intensity=true", "wind.learn_intensity=1",
-                                                  "wind.learn_intensity=yes") for item in args.settings)
-    return "drag" not in [s.strip() for s in states] and not learn
+    whole_flight = [f"{name}={v}" for name in ("wind.learn_intensity", "consistency.enabled")
+                    for v in ("true", "1", "yes")]
+    passes = any(item.replace(" ", "").lower() in whole_flight for item in args.settings)
+    return "drag" not in [s.strip() for s in states] and not passes
 
 
 def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:

@@ -29,12 +29,13 @@ from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.measurements import build_inputs
 from factorwind.estimation.model_uncertainty import all_considers
+from factorwind.estimation.monitor import AMBIGUOUS, CONTACT, cover_both, episodes, frozen_rotors, judge, reweighted
 from factorwind.estimation.online import run_online
 from factorwind.estimation.process_intensity import LearnedIntensity, learn_horizontal
 from factorwind.estimation.series import WindSeries
 from factorwind.estimation.smoothing import smooth_in_passes
 from factorwind.estimation.solver_errors import graph_error
-from factorwind.estimation.summary import GainPass, GraphSummary, PowerCounts, drag_counts
+from factorwind.estimation.summary import FlagEpisode, GainPass, GraphSummary, PowerCounts, drag_counts
 
 if TYPE_CHECKING:
     from factorwind.calibration.model import Calibration
@@ -95,7 +96,7 @@ def _progress(method: str, inputs: GraphInputs, show: bool):
 
 
 def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: GraphSummary):
-    """(wind, covariance, update seconds or None, calibration states) of ``method``."""
+    """(wind, covariance, update seconds or None, calibration states, calibration variables) of ``method``."""
     inputs = builder.inputs
     if method == "smooth":
         passed = smooth_in_passes(flight, vehicle, cfg, calibration, builder, bar)
@@ -103,14 +104,83 @@ def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: Gra
         if passed.gain_pass is not None:
             summary.gain_pass = GainPass(*passed.gain_pass)
         s = passed.result
-        return s.wind, s.covariance, None, s.calibration
+        return s.wind, s.covariance, None, s.calibration, s.track
     r = run_online(builder, bar, ("now",) if method == "online" else ("lagged",))
     if method == "online":
         # stamped at the time the state stands for (its interval's middle, like PX4's timestamp_sample);
         # it exists `latency_seconds` later
         summary.latency_seconds = 0.5 * inputs.dt + inputs.power_delay
-        return r.now, r.now_cov, r.update_seconds, r.calibration
-    return r.lagged, r.lagged_cov, r.update_seconds, r.calibration
+        # judged at what each update knew, so that no flag depends on later data
+        return r.now, r.now_cov, r.update_seconds, r.calibration, r.calibration_now
+    return r.lagged, r.lagged_cov, r.update_seconds, r.calibration, r.calibration_track
+
+
+def _reweighting_passes(method, flight, vehicle, cfg, calibration, builder, summary: GraphSummary, solved, frozen):
+    """Solves without the faulty rotors' power samples and with the failing drag down-weighted
+    (:mod:`.monitor`), each judged, until a verdict asks for nothing new (at most ``consistency.max_passes``
+    solves in all).  Returns (what was applied or None, the last solution, its builder, its verdict)."""
+    causal, inputs = method != "smooth", builder.inputs
+    verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+    applied = None
+    for _ in range(cfg.consistency.max_passes - 1):
+        if not verdict.asks_more(applied):
+            break
+        applied = verdict if applied is None else applied.merged(verdict)
+        builder = GraphBuilder(reweighted(inputs, applied), cfg, vehicle)
+        solved = _solve(method, flight, vehicle, cfg, calibration, builder, None, summary)
+        verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen, applied)
+    return applied, solved, builder, verdict
+
+
+def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: GraphSummary):
+    """:func:`_solve`, judged with ``consistency.enabled``: returns (solution with the widened covariance,
+    builder, flags per interval or None).
+
+    Online the passes run on the method itself.  When the smoothed solution fails a test, smoothing
+    takes what to exclude and down-weight from the same passes run causally (a whole-flight solve
+    spreads a contact over the wind before a centred test sees all of it), then smooths again with
+    that applied.  The flags are the final solution's
+    verdict against the unweighted inputs.
+    """
+    if not cfg.consistency.enabled:
+        return _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary), builder, None
+    causal, first_builder = method != "smooth", builder
+    frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, causal)
+    if causal:
+        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
+        first_wind = solved[0]
+        applied, solved, builder, verdict = _reweighting_passes(method, flight, vehicle, cfg, calibration, builder,
+                                                                summary, solved, frozen)
+    else:
+        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
+        first_wind, applied = solved[0], None
+        verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+        if verdict.asks_more(None):
+            online = GraphBuilder(build_inputs(flight, vehicle, cfg, causal=True, calibration=calibration), cfg,
+                                  vehicle)
+            scratch = GraphSummary("online", 0, 0.0, 0.0, 0.0)
+            applied, *_ = _reweighting_passes(
+                "online", flight, vehicle, cfg, calibration, online, scratch,
+                _solve("online", flight, vehicle, cfg, calibration, online, None, scratch),
+                frozen_rotors(flight, online.inputs, cfg.consistency.frozen_seconds, True))
+        if applied is not None:
+            builder = GraphBuilder(reweighted(builder.inputs, applied), cfg, vehicle)
+            solved = _solve(method, flight, vehicle, cfg, calibration, builder, None, summary)
+            verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+    flags = verdict.flags
+    if applied is not None:  # the final solution's rotor flags against the unweighted inputs, and the contacts taken
+        final = judge(first_builder, solved[0], solved[4], cfg, causal, frozen).flags
+        flags = [sorted({f for f in a if f not in (CONTACT, AMBIGUOUS)} | {f for f in b if f in (CONTACT, AMBIGUOUS)})
+                 for a, b in zip(final, applied.flags, strict=True)]
+    summary.excluded_power_samples = _power_samples(first_builder.inputs) - _power_samples(builder.inputs)
+    summary.flag_episodes = [FlagEpisode(e.flag, e.start, e.end) for e in episodes(flags, first_builder.inputs)]
+    wind, cov, *rest = solved
+    cov = cover_both(cov * verdict.scale[:, None, None], flags, first_wind, wind)
+    return (wind, cov, *rest), builder, flags
+
+
+def _power_samples(inputs: GraphInputs) -> int:
+    return sum(len(b) for b in inputs.power if b is not None)
 
 
 def _learned_walk(cfg: EstimatorConfig, inputs: GraphInputs, vehicle: Vehicle
@@ -128,18 +198,18 @@ def _learned_walk(cfg: EstimatorConfig, inputs: GraphInputs, vehicle: Vehicle
 def _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar, summary: GraphSummary):
     """:func:`_solve`, then (:mod:`.calibration_bounds`) solved again with the drag parameters held at the
     prior when their estimate is out of bounds, and (smoothing) the prior σ of undetermined states added to
-    the covariance: (wind, covariance, update seconds or None, builder, notes)."""
+    the covariance: (wind, covariance, update seconds or None, builder, notes, flags per interval or None)."""
     builder = GraphBuilder(inputs, cfg, vehicle)
-    wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, cfg, calibration, builder, bar,
-                                                     summary)
+    solved, builder, flags = _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
+    wind, cov, timings, summary.calibration, _ = solved
     notes = []
     reasons = refused_drag(summary.calibration, vehicle)
     if reasons:
         held, refused = cfg.with_(calibration={"states": tuple(s for s in cfg.calibration.states if s != "drag")}), \
             summary.calibration
         builder = GraphBuilder(inputs, held, vehicle)
-        wind, cov, timings, summary.calibration = _solve(method, flight, vehicle, held, calibration, builder, bar,
-                                                         summary)
+        solved, builder, flags = _consistent_solve(method, flight, vehicle, held, calibration, builder, bar, summary)
+        wind, cov, timings, summary.calibration, _ = solved
         cov = cov + held_drag_covariance(wind, inputs, vehicle, refused)
         notes.append(hold_note(reasons))
     # the smoother's states are the whole flight's; online, each estimate's marginal holds the states'
@@ -150,7 +220,7 @@ def _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar, summa
         cov = cov + extra
         notes.append(f"self-calibration: {', '.join(names)} not determined by the data (σ above half the prior "
                      "σ): the prior σ is included in the wind's")
-    return wind, cov, timings, builder, notes
+    return wind, cov, timings, builder, notes, flags
 
 
 def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig | None = None,
@@ -170,7 +240,7 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
         raise EstimationError(f"{flight.path}: no vehicle.toml attachment; pass a vehicle file (--vehicle)")
     if calibration is not None:
         vehicle = calibration.apply(vehicle)
-    tic = time.perf_counter()
+    tic, flags = time.perf_counter(), None
     inputs = build_inputs(flight, vehicle, cfg, causal=(method != "smooth"), calibration=calibration)
     cfg, learned = _learned_walk(cfg, inputs, vehicle)
     summary = GraphSummary(method, inputs.n_states, float(inputs.t_end[-1] - inputs.t_start[0]),
@@ -178,8 +248,8 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
     bar = _progress(method, inputs, progress)
     try:
         tic = time.perf_counter()
-        wind, cov, timings, builder, notes = _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar,
-                                                            summary)
+        wind, cov, timings, builder, notes, flags = _solve_bounded(method, flight, vehicle, cfg, calibration, inputs,
+                                                                   bar, summary)
         summary.solve_seconds = time.perf_counter() - tic
         cov, summary.considered, summary.model = all_considers(
             wind, cov, inputs, cfg, vehicle, calibrated=calibration is not None,
@@ -195,4 +265,4 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
     summary.learned_walk = learned
     if not np.all(np.isfinite(wind)):
         raise EstimationError("the estimate contains non-finite values; the data do not determine the wind")
-    return WindSeries(method, inputs.t_mid, wind, cov, summary, update_seconds=timings)
+    return WindSeries(method, inputs.t_mid, wind, cov, summary, update_seconds=timings, flags=flags)

@@ -70,12 +70,23 @@ class GainPass:
 
 
 @dataclass
+class FlagEpisode:
+    """A run of wind-state intervals the consistency tests flagged: the flag (``"contact"``, ``"rotor 3
+    inconsistent"``, ...) from ``start`` to ``end`` (s since the flight's start)."""
+
+    flag: str
+    start: float
+    end: float
+
+
+@dataclass
 class GraphSummary(RunSummary):
     """The factor graph's summary: ``sources``; the online ``latency_seconds`` (s from an estimate's stamp
     to the data it needs) or the smoother's ``iterations``; sample counts; failed factor evaluations; the
     last epoch's calibration states; the consider parameters' σ; ``model``: the vehicle file's model σ
     considered when no calibration file was given (None: calibrated); ``learned_walk``: the walk density
-    learned from the flight (``wind.learn_intensity``); notes."""
+    learned from the flight (``wind.learn_intensity``); notes; the consistency tests' flagged episodes and
+    how many power samples of faulty rotors they excluded."""
 
     sources: tuple[str, ...] = ()
     latency_seconds: float | None = None
@@ -89,6 +100,8 @@ class GraphSummary(RunSummary):
     model: ModelSigmas | None = None
     learned_walk: LearnedIntensity | None = None
     notes: list[str] = field(default_factory=list)
+    flag_episodes: list[FlagEpisode] = field(default_factory=list)
+    excluded_power_samples: int = 0
 
 
 def drag_counts(counts: InputCounts) -> DragCounts | None:
@@ -128,6 +141,10 @@ def report_lines(s: RunSummary) -> list[str]:
         lines.append(f"  {s.model.describe()}")
     if s.learned_walk is not None:
         lines.append(f"  {s.learned_walk.describe()}")
+    for e in s.flag_episodes:
+        lines.append(f"  flagged: {e.flag} from {e.start:.1f} to {e.end:.1f} s")
+    if s.excluded_power_samples:
+        lines.append(f"  {s.excluded_power_samples} rotor-power samples of faulty rotors excluded")
     for note in s.notes:
         lines.append(f"  note: {note}")
     if s.factor_failures:
