@@ -253,13 +253,7 @@ def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
     flight, choice = select_sources(flight, vehicle, sources=parse_sources(args.sources),
                                     force_source=args.force_source, where=args.flight)
     args.sources = ",".join(choice.sources)
-    calibration = None
-    if args.calibration:
-        from factorwind.calibration import load_calibration
-
-        calibration = load_calibration(args.calibration)
-    config = config_from_args(args, flight, calibration)
-    require_vehicle(vehicle, calibration, config, methods, sources_given)
+    calibration, config = _calibration_and_config(args, flight, vehicle, methods, sources_given)
     baselines = [m for m in methods if m in BASELINES]
     for m in baselines:
         check_baseline(flight, m, vehicle=vehicle, calibration=calibration)
@@ -289,6 +283,18 @@ def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
 # the flight's series a source choice looks at only for being there (select_sources)
 _PRESENCE = {"imu": "/imu", "external_wrench": "/external_wrench", "collective_thrust": "/collective_thrust"}
 _STREAM_SECONDS = 10.0  # s per read window; the estimator's blocks of intervals are 60 s (chunked.py)
+
+
+def _calibration_and_config(args, flight, vehicle, methods, sources_given):
+    """The calibration file (or None) and the estimator settings of this run, checked against the vehicle."""
+    calibration = None
+    if args.calibration:
+        from factorwind.calibration import load_calibration
+
+        calibration = load_calibration(args.calibration)
+    config = config_from_args(args, flight, calibration)
+    require_vehicle(vehicle, calibration, config, methods, sources_given)
+    return calibration, config
 
 
 def _streamable(args) -> bool:
@@ -333,13 +339,7 @@ def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:
     used, choice = select_sources(probe, vehicle, sources=parse_sources(args.sources),
                                   force_source=args.force_source, where=args.flight)
     args.sources = ",".join(choice.sources)
-    calibration = None
-    if args.calibration:
-        from factorwind.calibration import load_calibration
-
-        calibration = load_calibration(args.calibration)
-    config = config_from_args(args, probe, calibration)
-    require_vehicle(vehicle, calibration, config, methods, sources_given)
+    calibration, config = _calibration_and_config(args, probe, vehicle, methods, sources_given)
     if not args.quiet:
         for line in choice.lines():
             bar.say(line)

@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from factorwind.commands.options import add_encoding
 from factorwind.errors import FactorwindError
 from factorwind.outputs import OutputSet
 
@@ -41,13 +42,7 @@ def add_arguments(p):
         "--vehicle",
         help="vehicle file or bundled vehicle name to attach (blackbird: default blackbird-quad)",
     )
-    p.add_argument(
-        "--encoding",
-        choices=("compact", "json"),
-        default="compact",
-        help="compact: /imu, /pose, /esc as protobuf (format v2, faster to read); "
-        "json: every topic as JSON (format v1) (default compact; see docs/flight-log.md)",
-    )
+    add_encoding(p)
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--map", help="table: the map file (TOML) naming the columns of each topic, their frames and "
                                  "units (see docs/examples/table-map.toml)")

@@ -7,6 +7,7 @@ import math
 import sys
 from pathlib import Path
 
+from factorwind.commands.options import add_encoding
 from factorwind.errors import FactorwindError
 from factorwind.outputs import OutputSet
 
@@ -44,13 +45,7 @@ def add_arguments(p):
         "--no-faults", action="store_true", help="fly the scenario without its faults (contacts, ESC faults)"
     )
     p.add_argument("-o", "--output", metavar="FLIGHT.mcap", help="output flight log")
-    p.add_argument(
-        "--encoding",
-        choices=("compact", "json"),
-        default="compact",
-        help="compact: /imu, /pose, /esc as protobuf (format v2, faster to read); "
-        "json: every topic as JSON (format v1) (default compact; see docs/flight-log.md)",
-    )
+    add_encoding(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary line")
 
 
