@@ -74,10 +74,11 @@ def test_self_calibration_without_wind_truth_comes_near_the_truth_calibrated_est
     flight = read_flight(path)
     h_ref, v_ref, _ = _rmse(flight, vehicle=FILE, calibration=calibration, cfg=calibration.config_changes())
     h_file, v_file, _ = _rmse(flight, vehicle=FILE)
-    walks = dict(power_gain_walk=2e-4, power_gain_common_walk=3e-5, drag_scale_walk=1e-4, drag_quadratic_walk=1e-5)
-    h, v, cal = _rmse(flight, vehicle=FILE, cfg=dict(
-        self_calibration=("force_bias", "drag", "power_gain"), power_gain_sigma=0.2, power_horizontal=True,
-        drag_sigma_rel=0.03, **walks))
+    walks = {"calibration.power_gain_walk": 2e-4, "calibration.power_gain_common_walk": 3e-5,
+             "calibration.drag_scale_walk": 1e-4, "calibration.drag_quadratic_walk": 1e-5}
+    h, v, cal = _rmse(flight, vehicle=FILE, cfg={
+        "calibration.states": ("force_bias", "drag", "power_gain"), "calibration.power_gain_sigma": 0.2,
+        "power.horizontal": True, "drag.sigma_rel": 0.03, **walks})
     assert h <= 1.2 * h_ref and v <= 1.2 * v_ref, (h, h_ref, v, v_ref)
     assert h_file > 2 * h_ref and v_file > 10 * v_ref, (h_file, v_file)  # the file alone is far off
     gain, scale = cal["power_gain"], cal["drag_scale"]
