@@ -23,6 +23,8 @@ from factorwind.sim.scenarios import HOVER_POSITION, Scenario, ScenarioSetup
 from factorwind.sim.sensors import SensorNoise
 from factorwind.sim.wind import ConstantWind
 
+pytestmark = pytest.mark.slow  # every baseline on a simulated flight: ~10 s of set-up
+
 WIND = np.array([2.5, -1.0, 0.5])  # NED, m/s
 PERFECT = dict(sensor_noise=SensorNoise.none(), mismatch=Mismatch.none())
 STEADY = Scenario(

@@ -38,6 +38,7 @@ def test_replay_rejects_bad_faults(capsys):
     assert "--loss: expected a fraction in [0, 1)" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_live_leaves_a_complete_recording_that_estimate_reads(tmp_path):
     from factorwind.flightlog import read_flight
     from factorwind.live.dialect import connect

@@ -19,6 +19,8 @@ from factorwind.live.dialect import connect  # noqa: E402
 from factorwind.live.replay import LinkFaults, replay  # noqa: E402
 from factorwind.live.session import LiveOptions, LiveSession  # noqa: E402
 
+pytestmark = pytest.mark.slow  # replay into live over loopback sockets: several s each
+
 SAMPLE = Path(__file__).parents[3] / "datasets" / "sample-flight.mcap"
 SECONDS = 6.0  # of the sample flight replayed
 

@@ -43,6 +43,7 @@ def _covariance_column(grid, prior, node):
     return spsolve((north.T @ north).tocsc(), e)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("shape", "spacing"),
     [((81, 81, 1), (1.0, 1.0, 1.0)), ((31, 31, 16), (1.0, 1.0, 2.0))],
@@ -55,6 +56,7 @@ def test_far_from_data_the_marginal_sigma_is_the_prior_sigma(shape, spacing):
     assert math.sqrt(var) == pytest.approx(1.7, rel=0.02)
 
 
+@pytest.mark.slow
 def test_three_d_correlation_is_exponential_in_metres():
     grid = Grid(np.zeros(3), np.array([1.0, 1.0, 1.0]), (23, 23, 23))
     prior = MaternPrior(1.0, 2.5, 1.0, 3)

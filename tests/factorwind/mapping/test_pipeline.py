@@ -12,6 +12,8 @@ import pytest
 from factorwind.mapping import MapConfig
 from factorwind.mapping.pipeline import calibrate_vehicle, estimate_survey, score
 
+pytestmark = pytest.mark.slow  # a simulated survey estimated and mapped: ~20 s
+
 
 @pytest.fixture(scope="module")
 def short_survey():

@@ -79,6 +79,7 @@ def test_survey_pattern_lasts_about_ten_minutes():
     assert 560 < duration_of_waypoints(pts, speed=4.0, accel=1.5) < SCENARIOS["survey"].duration
 
 
+@pytest.mark.slow
 def test_calibration_legs_fly_both_speeds_and_climb():
     points, speeds = calibration_waypoints(60.0)
     assert len(speeds) == len(points) - 1
