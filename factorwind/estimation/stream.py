@@ -173,8 +173,9 @@ class OnlineEstimator:
     def update(self) -> list[Estimate]:
         """Estimate every interval whose data are complete; returns their estimates in time order.
 
-        If the graph cannot be solved (:class:`EstimationError` naming the chain), the estimates
-        completed before the failure are returned by the next call.
+        If an interval cannot be estimated (:class:`EstimationError`: the graph cannot be solved, naming
+        the chain, or its window's data cannot serve the sources), the estimates completed before the
+        failure are returned by the next call.
         """
         need = self._needed()
         out, self._undelivered = self._undelivered, []
@@ -195,6 +196,9 @@ class OnlineEstimator:
             except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError
                 self._undelivered = out
                 raise graph_error(exc) from None
+            except EstimationError:
+                self._undelivered = out
+                raise
             self._k += 1
             self._trim(start + self.dt - self.history)
         return out
