@@ -89,14 +89,20 @@ def test_an_unsolvable_graph_is_one_clear_error(flight):
     assert "\n" not in str(info.value)
 
 
-def test_estimates_finished_before_a_failure_come_with_the_next_update(flight, monkeypatch):
+@pytest.mark.parametrize(("error", "match"), [
+    (RuntimeError("Indeterminate linear system detected while working near variable 1 (Symbol: s0)."),
+     "near the power gains"),  # GTSAM's, named
+    (EstimationError("online stream: topic /pose: needs at least two samples (pose and velocity)"),
+     "needs at least two samples"),  # the estimator's own
+])
+def test_estimates_finished_before_a_failure_come_with_the_next_update(flight, monkeypatch, error, match):
     est = OnlineEstimator(HEXA, CFG)
     step, calls = est._step, []
 
     def failing_third(start):
         calls.append(start)
         if len(calls) == 3:
-            raise RuntimeError("Indeterminate linear system detected while working near variable 1 (Symbol: s0).")
+            raise error
         return step(start)
 
     monkeypatch.setattr(est, "_step", failing_third)
@@ -106,31 +112,8 @@ def test_estimates_finished_before_a_failure_come_with_the_next_update(flight, m
                    (flight.pose, lambda m: est.add_pose(flight.pose.t[m], flight.pose.position[m],
                                                         flight.pose.velocity[m], flight.pose.orientation[m]))):
         add(s.t < 4.0)
-    with pytest.raises(EstimationError, match="near the power gains"):
+    with pytest.raises(EstimationError, match=match):
         est.update()
     kept = est.update()  # the two finished before the failure, then the failed interval is tried again
-    assert len(kept) >= 2 and kept[0].t < kept[1].t
-
-
-def test_estimates_finished_before_a_data_error_come_with_the_next_update(flight, monkeypatch):
-    est = OnlineEstimator(HEXA, CFG)
-    step, calls = est._step, []
-
-    def failing_third(start):
-        calls.append(start)
-        if len(calls) == 3:
-            raise EstimationError("online stream: topic /pose: needs at least two samples (pose and velocity)")
-        return step(start)
-
-    monkeypatch.setattr(est, "_step", failing_third)
-    est.add_imu(flight.imu.t[flight.imu.t < 4.0], flight.imu.accel[flight.imu.t < 4.0],
-                flight.imu.gyro[flight.imu.t < 4.0])
-    m = flight.esc.t < 4.0
-    est.add_esc(flight.esc.t[m], flight.esc.rotor_speed[m], flight.esc.current[m])
-    m = flight.pose.t < 4.0
-    est.add_pose(flight.pose.t[m], flight.pose.position[m], flight.pose.velocity[m], flight.pose.orientation[m])
-    with pytest.raises(EstimationError, match="needs at least two samples"):
-        est.update()
-    kept = est.update()  # the two finished before the failure, then the failed interval is tried again
-    assert len(kept) >= 3 and kept[0].t == pytest.approx(calls[0] + 0.5 * est.dt)
+    assert len(kept) >= 3 and kept[0].t < kept[1].t
     assert [e.t for e in kept[:3]] == pytest.approx([c + 0.5 * est.dt for c in calls[:3]])
