@@ -21,20 +21,26 @@ from factorwind.signals.wrench import control_wrench
 from factorwind.sim import simulate
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("output", help="CSV file to write")
-    p.add_argument("--duration", type=float, default=20.0, help="seconds of flight (default 20)")
-    p.add_argument("--seed", type=int, default=1)
-    args = p.parse_args()
-    sim = simulate("paper-validation", seed=args.seed, duration=args.duration)
+def example_flight(seed: int, duration: float):
+    """A simulated paper-validation flight with the topics the example table holds: the collective thrust
+    from the rotor speeds and the residual (external) force M a − f at the IMU's rate, body FRD, N."""
+    sim = simulate("paper-validation", seed=seed, duration=duration)
     f = sim.flight()
     force, _ = control_wrench(sim.vehicle, f.esc.rotor_speed)
     f.collective_thrust = CollectiveThrust(f.esc.t, t_ns=f.esc.t_ns, thrust=force)
     at_imu = np.stack([np.interp(f.imu.t, f.esc.t, force[:, j]) for j in range(3)], 1)
     f.external_wrench = Wrench(f.imu.t, t_ns=f.imu.t_ns, force=sim.vehicle.mass * f.imu.accel - at_imu,
                                torque=np.zeros_like(at_imu))
-    print(f"wrote {write_example_table(f, args.output)}")
+    return f
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("output", help="CSV file to write")
+    p.add_argument("--duration", type=float, default=20.0, help="seconds of flight (default 20)")
+    p.add_argument("--seed", type=int, default=1)
+    args = p.parse_args()
+    print(f"wrote {write_example_table(example_flight(args.seed, args.duration), args.output)}")
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+import subprocess
 from types import SimpleNamespace
 
 import pytest
@@ -27,3 +29,17 @@ def sample_calibrated(tmp_path_factory):
     cal_path = folder / "calibration.toml"
     cal.write(cal_path)
     return SimpleNamespace(path=SAMPLE, calibration=cal, calibration_path=cal_path, training=train, folder=folder)
+
+
+@pytest.fixture
+def chattr():
+    """``chattr(flag, path)``: set a file attribute (``+i``: immutable, which even root cannot write), or skip
+    the test where the machine does not allow it; the tests remove the flag themselves."""
+    def run(flag, path):
+        if shutil.which("chattr") is None:
+            pytest.skip("no chattr on this machine")
+        done = subprocess.run(["chattr", flag, str(path)], capture_output=True)
+        if done.returncode != 0:
+            pytest.skip(f"chattr {flag} not permitted here: {done.stderr.decode().strip()}")
+
+    return run

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import errno
 import os
-import shutil
 import subprocess
 
 import pytest
@@ -82,18 +81,10 @@ def test_an_unwritable_folder_is_reported_as_the_kernel_refuses_it(tmp_path, mon
         OutputSet().add(tmp_path / "x.toml", "-o")
 
 
-def _chattr(flag, path):
-    if shutil.which("chattr") is None:
-        pytest.skip("no chattr on this machine")
-    done = subprocess.run(["chattr", flag, str(path)], capture_output=True)
-    if done.returncode != 0:
-        pytest.skip(f"chattr {flag} not permitted here: {done.stderr.decode().strip()}")
-
-
-def test_an_immutable_earlier_file_is_refused_up_front_and_left_alone(tmp_path):
+def test_an_immutable_earlier_file_is_refused_up_front_and_left_alone(tmp_path, chattr):
     target = tmp_path / "map.mcap"
     target.write_text("earlier")
-    _chattr("+i", target)
+    chattr("+i", target)
     try:
         with pytest.raises(OutputError, match=r"map.mcap: cannot write \(-o\): operation not permitted \(an immutable"):
             OutputSet().add(target, "-o")
@@ -102,10 +93,10 @@ def test_an_immutable_earlier_file_is_refused_up_front_and_left_alone(tmp_path):
         subprocess.run(["chattr", "-i", str(target)], check=False)
 
 
-def test_an_immutable_folder(tmp_path):
+def test_an_immutable_folder(tmp_path, chattr):
     folder = tmp_path / "locked"
     folder.mkdir()
-    _chattr("+i", folder)
+    chattr("+i", folder)
     try:
         with pytest.raises(OutputError, match=r"x.png: cannot write \(--plot\): operation not permitted"):
             OutputSet().add(folder / "x.png", "--plot")

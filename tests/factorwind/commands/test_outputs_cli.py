@@ -10,7 +10,6 @@ from __future__ import annotations
 import errno
 import os
 import re
-import shutil
 import subprocess
 import warnings
 
@@ -69,14 +68,6 @@ def _refuse(monkeypatch, code):
     monkeypatch.setattr(outputs, "open", refuse, raising=False)
 
 
-def _chattr(flag, path):
-    if shutil.which("chattr") is None:
-        pytest.skip("no chattr on this machine")
-    done = subprocess.run(["chattr", flag, str(path)], capture_output=True)
-    if done.returncode != 0:
-        pytest.skip(f"chattr {flag} not permitted here: {done.stderr.decode().strip()}")
-
-
 def _listing(folder):
     return sorted(p.name for p in folder.iterdir())
 
@@ -121,11 +112,11 @@ def test_map_plot_into_a_missing_folder_keeps_the_earlier_map(survey, tmp_path, 
     assert all((tmp_path / n).read_bytes() == b for n, b in before.items())
 
 
-def test_map_with_an_immutable_earlier_file_leaves_every_file_alone(survey, tmp_path, capsys):
+def test_map_with_an_immutable_earlier_file_leaves_every_file_alone(survey, tmp_path, capsys, chattr):
     prefix = tmp_path / "map"
     assert main(["map", str(survey), "-o", str(prefix), "--quiet"]) == 0
     before = {n: (tmp_path / n).read_bytes() for n in ("map.npz", "map.mcap")}
-    _chattr("+i", tmp_path / "map.mcap")
+    chattr("+i", tmp_path / "map.mcap")
     try:
         assert main(["map", str(survey), "-o", str(prefix), "--plot", str(prefix), "--quiet"]) == 2
         assert "map.mcap: cannot write (-o): operation not permitted (an immutable" in _error(capsys)

@@ -1,5 +1,6 @@
 """factorwind import table: a CSV log and a map file → flight-log v1 (frames, units, quaternion order)."""
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -9,24 +10,18 @@ from scipy.spatial.transform import Rotation
 from factorwind.cli import main
 from factorwind.errors import FlightLogError
 from factorwind.flightlog import read_flight
-from factorwind.flightlog.flight import CollectiveThrust, Wrench
 from factorwind.importers.table import import_table, write_example_table
-from factorwind.signals.wrench import control_wrench
-from factorwind.sim import simulate
 
-EXAMPLE_MAP = Path(__file__).resolve().parents[3] / "docs" / "examples" / "table-map.toml"
+ROOT = Path(__file__).resolve().parents[3]
+EXAMPLE_MAP = ROOT / "docs" / "examples" / "table-map.toml"
 
 
 @pytest.fixture(scope="module")
 def original():
-    sim = simulate("paper-validation", seed=43, duration=8.0)
-    f = sim.flight()
-    force, _ = control_wrench(sim.vehicle, f.esc.rotor_speed)
-    f.collective_thrust = CollectiveThrust(f.esc.t, t_ns=f.esc.t_ns, thrust=force)
-    at_imu = np.stack([np.interp(f.imu.t, f.esc.t, force[:, j]) for j in range(3)], 1)
-    f.external_wrench = Wrench(f.imu.t, t_ns=f.imu.t_ns, force=sim.vehicle.mass * f.imu.accel - at_imu,
-                               torque=np.zeros_like(at_imu))
-    return f
+    spec = importlib.util.spec_from_file_location("table_example", ROOT / "scripts" / "table_example.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.example_flight(seed=43, duration=8.0)
 
 
 def _at(series, values, t):
