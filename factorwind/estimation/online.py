@@ -49,14 +49,33 @@ def online_step(smoother: gtsam.IncrementalFixedLagSmoother, builder: GraphBuild
         graph.add(f)
     values = gtsam.Values()
     stamps = {}
+    now = float(builder.inputs.t_start[k])
     for key in state.keys:
         values.insert(key, builder.initial(key, latest.get(chain_of(key))))
-        stamps[key] = float(builder.inputs.t_start[k])
+        stamps[key] = now
+    stamps.update(_kept_in_window(smoother, builder, state.factors, now, stamps))
     smoother.update(graph, values, stamps)  # type: ignore[arg-type]  # the stub wants SupportsInt keys
     est = smoother.calculateEstimate()
     for key in state.keys:
         latest[chain_of(key)] = est.atVector(key)
     return est, state.keys
+
+
+def _kept_in_window(smoother: gtsam.IncrementalFixedLagSmoother, builder: GraphBuilder, factors: list,
+                    now: float, new: dict[int, float]) -> dict[int, float]:
+    """New stamps for the calibration variables that ``factors`` use and the window would drop now.
+
+    A calibration epoch may be longer than the window; the smoother marginalises a variable once its
+    stamp is ``lag`` old, which must not happen while new factors still reference it.  Those are
+    re-stamped just inside the window, so they leave it one state after their last use; a variable
+    whose epoch fits in the window keeps its own stamp (and the estimate stays what it was).
+    """
+    floor = now - builder.cfg.solver.lag + 0.5 / builder.cfg.state_rate
+    used = {key for f in factors for key in f.keys() if key not in new and chain_of(key) is not WIND}
+    if not used:
+        return {}
+    stamps = smoother.timestamps()
+    return {key: floor for key in used if stamps.get(key, floor) < floor}
 
 
 @dataclass

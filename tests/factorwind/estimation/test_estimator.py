@@ -223,3 +223,14 @@ def test_an_unsolvable_graph_is_one_clear_error(flight, method):
     with pytest.raises(EstimationError, match="indeterminate near the .* walk so small") as info:
         estimate(flight, method=method, config=cfg)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("method", ["online", "fixed-lag"])
+def test_a_calibration_epoch_longer_than_the_window_is_kept_while_used(flight, method):
+    # 3 s epochs against the 2 s window: the smoother must not drop a bias its newest factors still use
+    long_epochs = config(**{"calibration.interval": 3.0, "solver.lag": 2.0})
+    s = estimate(flight, method=method, config=long_epochs)
+    err, sig = _errors(s)
+    assert np.all(np.sqrt(np.mean(err**2, axis=0)) < 0.15)
+    assert np.mean(np.abs(err) < 2 * sig) > 0.9
+    assert "force_bias" in s.summary.calibration
