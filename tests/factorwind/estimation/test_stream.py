@@ -5,7 +5,7 @@ import pytest
 from synthetic import make_flight
 
 from factorwind.errors import EstimationError
-from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
+from factorwind.estimation import EstimatorConfig, SensorNoise, estimate, stream
 from factorwind.estimation.stream import OnlineEstimator
 from factorwind.vehicle import bundled_vehicle
 
@@ -97,15 +97,15 @@ def test_an_unsolvable_graph_is_one_clear_error(flight):
 ])
 def test_estimates_finished_before_a_failure_come_with_the_next_update(flight, monkeypatch, error, match):
     est = OnlineEstimator(HEXA, CFG)
-    step, calls = est._step, []
+    step, calls = stream.online_step, []
 
-    def failing_third(start):
-        calls.append(start)
+    def failing_third(smoother, builder, j, latest):
+        calls.append(float(builder.inputs.t_start[j]))
         if len(calls) == 3:
             raise error
-        return step(start)
+        return step(smoother, builder, j, latest)
 
-    monkeypatch.setattr(est, "_step", failing_third)
+    monkeypatch.setattr(stream, "online_step", failing_third)
     for s, add in ((flight.imu, lambda m: est.add_imu(flight.imu.t[m], flight.imu.accel[m], flight.imu.gyro[m])),
                    (flight.esc, lambda m: est.add_esc(flight.esc.t[m], flight.esc.rotor_speed[m],
                                                       flight.esc.current[m])),

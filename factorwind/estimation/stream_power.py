@@ -1,0 +1,178 @@
+"""Rotor-power inputs of a stream, sample by sample: the causal ESC filters carried from one update to the next.
+
+:func:`~factorwind.estimation.power_inputs.build_power` filters a whole flight (or a window of it) causally
+from its first sample; a stream that rebuilt every interval from a window would filter the window's 1.5 s
+again for each 0.2 s interval.  :class:`PowerStream` instead runs each ESC sample once through the same
+second-order Butterworth low-passes (rotor speed, current, rotor acceleration, the rotors' air motion and the
+world → rotor rotations), keeping the filters' state (``scipy.signal.lfilter``'s ``zi``) between calls, so
+sample for sample it gives what the whole flight's causal filter gives: the filters start at the first sample
+and again after a gap longer than ``MAX_GAP`` (the segments of :func:`~factorwind.signals.rotor_acceleration.
+lowpass`).  It then computes the same measured power (eq. 14), noise and validity as ``build_power`` and
+hands out one :class:`~factors.power_factor.PowerBlock` per wind-state interval.  Differences: the filter's
+sample rate is fixed by the first samples (``build_power`` takes each segment's median period), and a segment
+shorter than 16 samples is filtered (``lowpass`` leaves it raw, which only a finished segment can know).
+
+Frames and units as ``build_power``: times in s, rotor speed rad/s, current A, power W, rotations world (NED)
+→ rotor, motion m/s.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.signal import butter, lfilter, lfilter_zi
+
+from factors import momentum, motor
+from factors.kinematics import rotor_air_velocity
+from factors.power_factor import PowerBlock
+from factorwind.signals.interpolation import pose_at
+from factorwind.signals.rotor_acceleration import derivative_noise_gain
+
+if TYPE_CHECKING:
+    from factorwind.calibration.model import Calibration
+    from factorwind.estimation.config import EstimatorConfig
+    from factorwind.flightlog.flight import Imu, Pose
+    from factorwind.vehicle import Vehicle
+
+MAX_GAP = 0.1  # s between ESC samples that restarts the filters (lowpass' segment break)
+_ARRAYS = ("t_ref", "W2R", "motion", "v_h", "p", "sigma", "sigma_rest", "speed_meas", "vh_speed", "ok")
+
+
+class _Lowpass:
+    """One causal second-order Butterworth low-pass with its state carried across calls."""
+
+    def __init__(self, b: np.ndarray, a: np.ndarray) -> None:
+        self.b, self.a, self.zi = b, a, lfilter_zi(b, a)
+        self.z: np.ndarray | None = None
+
+    def __call__(self, x: np.ndarray, restart: bool) -> np.ndarray:
+        if restart or self.z is None:
+            # started at steady state on the first sample, as lowpass does at a segment's start
+            self.z = self.zi.reshape((-1,) + (1,) * (x.ndim - 1)) * x[:1]
+        y, self.z = lfilter(self.b, self.a, x, axis=0, zi=self.z)
+        return y
+
+
+class PowerStream:
+    """ESC samples in (:meth:`add`, in time order, with the pose and IMU samples around them), power blocks
+    out (:meth:`blocks`).  ``period`` (s): the ESC sample period the filters are designed for."""
+
+    def __init__(self, vehicle: Vehicle, cfg: EstimatorConfig, calibration: Calibration | None, period: float,
+                 delay: float) -> None:
+        self.vehicle, self.cfg, self.cal, self.delay = vehicle, cfg, calibration, delay
+        pw = cfg.power
+        self.fs = 1.0 / period
+        self.accel_cutoff = min(pw.rotor_accel_cutoff, pw.esc_cutoff)
+        self.filtered = pw.esc_cutoff / (self.fs / 2) < 1.0  # else lowpass skips the filter
+        self._lp = {}
+        if self.filtered:
+            b, a = butter(2, pw.esc_cutoff / (self.fs / 2))
+            self._lp = {name: _Lowpass(b, a) for name in ("w", "cur", "motion", "W2R")}
+        self._acc = _Lowpass(*butter(2, min(self.accel_cutoff / (self.fs / 2), 0.99)))
+        self.sigma_wdot = cfg.noise.rotor_speed * derivative_noise_gain(self.fs, self.accel_cutoff, causal=True)
+        self.body_to_rotor = vehicle.body_to_rotor  # (n,3,3), a property computed on every access
+        self.horizontal = pw.horizontal or "drag" not in cfg.sources
+        self._last: tuple[float, np.ndarray] | None = None  # the newest sample filtered: (t, rotor speed)
+        self._held: dict[str, np.ndarray] = {}
+
+    def add(self, t: np.ndarray, rotor_speed: np.ndarray, current: np.ndarray, pose: Pose, imu: Imu | None) -> None:
+        """Filter new ESC samples ``t`` (N,) s, ``rotor_speed`` (N, n) rad/s, ``current`` (N, n) A, after every
+        sample added before; ``pose`` / ``imu``: samples bracketing them (interpolated to their times)."""
+        if len(t) == 0:
+            return
+        prev = np.r_[self._last[0] if self._last is not None else t[0], t[:-1]]
+        gap = t - prev
+        starts = np.flatnonzero(gap > MAX_GAP)
+        edges = np.r_[0, starts[starts > 0], len(t)]
+        for a, b in zip(edges[:-1], edges[1:], strict=True):
+            restart = self._last is None or bool(gap[a] > MAX_GAP)
+            self._segment(t[a:b], rotor_speed[a:b], current[a:b], gap[a:b], pose, imu, restart)
+
+    def _segment(self, t, rotor_speed, current, gap, pose, imu, restart: bool) -> None:
+        v, cal, pw = self.vehicle, self.cal, self.cfg.power
+        # the causal derivative: 0 at a segment's first sample, then the backward difference
+        w_prev = rotor_speed[:1] if restart or self._last is None else self._last[1][None, :]
+        t_prev = np.r_[t[0] if restart or self._last is None else self._last[0], t[:-1]]
+        steps = np.where(t - t_prev > 0, t - t_prev, 1.0)[:, None]
+        d = np.diff(np.vstack([w_prev, rotor_speed]), axis=0) / steps
+        w_dot = self._acc(d, restart)
+        w = self._lp["w"](rotor_speed, restart) if self.filtered else rotor_speed
+        cur = self._lp["cur"](current, restart) if self.filtered else current
+        fm: np.ndarray | float = v.figure_of_merit
+        p_meas = motor.aero_power_from_esc(cur, w, w_dot, v.k_q0, v.k_q1, v.rotor_inertia, fm)
+        if cal is not None and cal.power_model == "affine":
+            assert cal.power_p0 is not None and cal.power_beta is not None  # checked when the file is read
+            p_meas = cal.power_p0 + cal.power_beta * p_meas / fm
+            fm = cal.power_beta
+        at = pose_at(pose, t, gyro_t=None if imu is None else imu.t, gyro=None if imu is None else imu.gyro)
+        v_h = momentum.hover_induced_velocity(v.diameters, v.c_t, w)
+        motion = rotor_air_velocity(at.R_bn, at.velocity, np.zeros_like(at.velocity), at.omega_body,
+                                    v.rotor_positions, self.body_to_rotor)
+        W2R = np.einsum("kij,nlj->nkil", self.body_to_rotor, at.R_bn)
+        if self.filtered:
+            motion, W2R = self._lp["motion"](motion, restart), self._lp["W2R"](W2R, restart)
+        noise = self._noise(cur, w, w_dot, v_h, p_meas, fm)
+        # gap_mask(t, t, 5 / fs) of build_power: no sample right after an ESC gap (its derivative spans it)
+        after_gap = gap > 5.0 / self.fs
+        ok = (at.valid[:, None] & (np.abs(w) >= pw.min_rotor_speed) & np.isfinite(p_meas)
+              & np.isfinite(noise["sigma"]) & ~after_gap[:, None])
+        self._hold(t_ref=t - self.delay, W2R=W2R, motion=motion, v_h=v_h, p=p_meas, ok=ok, **noise)
+        self._last = (float(t[-1]), rotor_speed[-1].copy())
+
+    def _noise(self, cur, w, w_dot, v_h, p_meas, fm) -> dict:
+        """σ of each rotor-power sample (N, n) W and its split, as ``build_power``'s noise model."""
+        v, noise, pw = self.vehicle, self.cfg.noise, self.cfg.power
+        sens = motor.aero_power_sensitivity(cur, w, w_dot, v.k_q0, v.k_q1, v.rotor_inertia, fm)
+        area, rho = v.areas, v.air_density
+        dvh_dw = v.diameters * np.sqrt(2.0 * v.c_t / np.pi)
+        dpmodel_dw = 6.0 * rho * area * v_h**2 * dvh_dw  # hover slope of 2ρA v_h³
+        dp_dvc = rho * area * v_h**2  # ≈ 2ρA v_h² (∂v_i/∂V_c + 1) at hover
+        speed_meas = sens.d_omega * noise.rotor_speed
+        sigma_rest = np.sqrt((sens.d_current * noise.current) ** 2 + (sens.d_omega_dot * self.sigma_wdot) ** 2
+                             + (dp_dvc * noise.velocity) ** 2 + (pw.sigma_rel * np.abs(p_meas)) ** 2
+                             + pw.sigma_abs**2)
+        sigma = np.sqrt(sigma_rest**2 + (speed_meas - dpmodel_dw * noise.rotor_speed) ** 2)
+        return dict(sigma=sigma, sigma_rest=sigma_rest, speed_meas=speed_meas,
+                    vh_speed=np.broadcast_to(dvh_dw * noise.rotor_speed, w.shape))
+
+    def _hold(self, **arrays: np.ndarray) -> None:
+        if not self._held:
+            self._held = {k: np.asarray(arrays[k]) for k in _ARRAYS}
+        else:
+            self._held = {k: np.concatenate([self._held[k], arrays[k]]) for k in _ARRAYS}
+
+    @property
+    def last(self) -> float:
+        """Time (s) of the newest ESC sample filtered (−inf before the first)."""
+        return self._last[0] if self._last is not None else -np.inf
+
+    def drop(self, t0: float, dt: float, k0: int) -> None:
+        """Forget the filtered samples of the intervals before global interval ``k0`` of the grid t0 + k dt."""
+        if self._held:
+            keep = np.floor((self._held["t_ref"] - t0) / dt) >= k0
+            self._held = {name: a[keep] for name, a in self._held.items()}
+
+    def blocks(self, t0: float, dt: float, k0: int, m: int) -> tuple[list, int, int]:
+        """Power blocks (or None) of global intervals k0 … k0+m−1 of the grid t0 + k dt, the valid samples and
+        the invalid ones among theirs."""
+        h, v, pw = self._held, self.vehicle, self.cfg.power
+        out: list = [None] * m
+        if not h:
+            return out, 0, 0
+        k = np.floor((h["t_ref"] - t0) / dt).astype(int) - k0
+        n_ok = n_bad = 0
+        for j in range(m):
+            rows = np.flatnonzero(k == j)
+            ok = h["ok"][rows]
+            n_ok, n_bad = n_ok + int(ok.sum()), n_bad + int((~ok).sum())
+            if not ok.any():
+                continue
+            r, rotor = np.nonzero(ok)
+            r = rows[r]
+            out[j] = PowerBlock(h["W2R"][r, rotor], h["motion"][r, rotor], h["v_h"][r, rotor], h["p"][r, rotor],
+                                h["sigma"][r, rotor], v.areas[rotor].astype(float), v.air_density,
+                                vrs_weight=pw.vrs_weight, huber_k=pw.huber_k, rotor=rotor,
+                                sigma_rest=h["sigma_rest"][r, rotor], speed_meas=h["speed_meas"][r, rotor],
+                                vh_speed=h["vh_speed"][r, rotor], horizontal=self.horizontal)
+        return out, n_ok, n_bad
