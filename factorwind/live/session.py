@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from factorwind.errors import FactorwindError
-from factorwind.live.dialect import connect
+from factorwind.live.dialect import connect, mavlink
+from factorwind.live.fastdecode import FrameDecoder
 from factorwind.live.receiver import Assembler, esc_order
 
 # what to enable on the autopilot when a stream never comes, per estimator stream
@@ -37,6 +38,7 @@ ENABLE_HINT = {
 RECEIVE_BUFFER = 8 << 20  # bytes
 GAP = 0.5  # s between two samples of a stream: a link drop
 MISSING_AFTER = 3.0  # s of heartbeats without a stream before saying which one is missing
+READ_BUDGET = 0.005  # s of reading datagrams before the samples they completed go to the estimator
 
 
 @dataclass
@@ -94,6 +96,7 @@ class LiveSession:
         o = self.opts
         conn = connect(o.url)
         udp = isinstance(conn, mavutil.mavudp)
+        self._decoder = FrameDecoder(mavlink())
         if udp:
             # room for a few seconds of the stream while an update runs (capped by net.core.rmem_max)
             conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
@@ -108,7 +111,8 @@ class LiveSession:
                 view = FoxgloveView(o.vehicle, o.foxglove_port, o.foxglove_host)
                 self.port = view.port
             if o.record:
-                recorder = Recorder(o.record, o.vehicle, o.config.noise, {"mavlink_url": o.url, **o.metadata})
+                recorder = Recorder(o.record, o.vehicle, o.config.noise, {"mavlink_url": o.url, **o.metadata},
+                                    background=True)
             if self.out is not None:
                 where = f"; Foxglove ws://{o.foxglove_host}:{self.port}" if view is not None else ""
                 print(f"live: listening on {o.url}{where}", file=self.out, flush=True)
@@ -123,8 +127,10 @@ class LiveSession:
             conn.close()
 
     def _read(self, conn, udp: bool) -> tuple[list, float | None]:
-        """Every message waiting on the link (bounded), with the arrival time of the last datagram."""
+        """The messages waiting on the link, with the arrival time of the last datagram: at most
+        ``READ_BUDGET`` s of reading, so that a backlog is worked off in steps that each end in an update."""
         msgs, last = [], None
+        until = time.monotonic() + READ_BUDGET
         for _ in range(2000):
             if udp:
                 data = conn.recv()
@@ -133,8 +139,10 @@ class LiveSession:
                 last = time.monotonic()
                 self.link["datagrams"] += 1
                 address = conn.last_address
-                for m in conn.mav.parse_buffer(data) or []:
+                for m in self._decoder.parse(data, conn.mav):
                     msgs.append((m, address))
+                if last > until:
+                    break
             else:
                 m = conn.recv_msg()
                 if m is None:
@@ -193,8 +201,10 @@ class LiveSession:
                         conn.mav.srcSystem = asm.system  # a companion computer speaks as its vehicle's system
             batch = asm.drain()
             if batch:
-                self._push(batch, recorder)
+                self._push(batch)
                 if not self._ready_after_gap(batch):
+                    if recorder is not None:
+                        recorder.samples(batch)
                     continue
                 tic = time.monotonic()
                 try:
@@ -215,6 +225,8 @@ class LiveSession:
                     if view is not None:
                         view.estimate(e.t, e.wind, e.covariance, self._esc_of(e.t))
                     self.estimates.append((e.t, e.wind, e.covariance))
+                if recorder is not None:  # after the WIND_COV: writing is off the latency's path
+                    recorder.samples(batch)
             now = time.monotonic()
             if heartbeat_since is not None and now - heartbeat_since > MISSING_AFTER:
                 for stream in ("imu", "pose", "esc"):
@@ -253,7 +265,7 @@ class LiveSession:
         if self.out is not None:
             print(line, file=self.out, flush=True)
 
-    def _push(self, batch, recorder) -> None:
+    def _push(self, batch) -> None:
         est = self.estimator
         # the estimator's streams must start together: its t0 is the first pose / ESC sample it holds
         if "imu" in batch:
@@ -266,8 +278,6 @@ class LiveSession:
         if "pose" in batch:
             b = batch["pose"]
             est.add_pose(b["t"], b["position"], b["velocity"], b["orientation"], b.get("angular_velocity"))
-        if recorder is not None:
-            recorder.samples(batch)
 
     def _esc_of(self, t: float) -> dict | None:
         half = 0.5 * self.estimator.dt
