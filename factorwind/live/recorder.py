@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import queue as queue_module
 import signal
 from dataclasses import asdict
 from pathlib import Path
@@ -25,6 +26,8 @@ import numpy as np
 
 from factorwind.errors import FlightLogError
 from factorwind.flightlog import FlightWriter
+
+CLOSE_TIMEOUT = 120.0  # s the recording process may take to write its backlog and close the file
 
 
 def _ns(t) -> np.ndarray:
@@ -41,8 +44,11 @@ class Recorder:
             self.writer = FlightWriter(self.path, vehicle_toml=vehicle.text or None, metadata=meta)
             return
         ctx = multiprocessing.get_context("spawn")  # no fork of a process with the view's threads
-        self._pipe, theirs = ctx.Pipe()
-        self._child = ctx.Process(target=write_in_child, args=(theirs, str(self.path), vehicle.text or None, meta),
+        # samples go through a queue (its feeder thread writes the pipe: put never waits for the child);
+        # the child's replies come back on a pipe
+        self._queue, (self._pipe, theirs) = ctx.Queue(), ctx.Pipe(duplex=False)
+        self._child = ctx.Process(target=write_in_child, args=(self._queue, theirs, str(self.path),
+                                                               vehicle.text or None, meta),
                                   name="factorwind-recorder", daemon=False)
         self._child.start()
         theirs.close()
@@ -55,10 +61,10 @@ class Recorder:
         if self.writer is not None:
             _apply(self.writer, message)
         elif self._error is None:
-            try:
-                self._pipe.send(message)
-            except OSError as exc:  # the child is gone: said once, at close
-                self._error = f"{self.path}: the recording process stopped ({exc})"
+            if not self._child.is_alive():  # said once, at close
+                self._error = f"{self.path}: the recording process stopped"
+            else:
+                self._queue.put(message)
 
     def samples(self, batch: dict[str, dict[str, np.ndarray]]) -> None:
         """Write one :meth:`~factorwind.live.receiver.Assembler.drain` batch."""
@@ -86,12 +92,18 @@ class Recorder:
         child, self._child = self._child, None
         error = self._error
         try:
-            self._pipe.send((how,))
+            self._queue.put((how,))
+            # the child may still be writing a backlog
+            if not self._pipe.poll(CLOSE_TIMEOUT):
+                raise EOFError
             _, child_error = self._pipe.recv()
             error = error or child_error
         except (OSError, EOFError):
             error = error or f"{self.path}: the recording process stopped before closing the file"
-        child.join(60)
+        child.join(10)
+        if child.is_alive():
+            child.kill()
+        self._queue.close()
         self._pipe.close()
         if error:
             raise FlightLogError(error)
@@ -107,9 +119,9 @@ def _apply(writer: FlightWriter, message: tuple) -> None:
         writer.write_wind_estimate("/wind/estimate", int(_ns(t)), wind, covariance)
 
 
-def write_in_child(pipe, path: str, vehicle_toml: str | None, metadata: dict) -> None:
-    """The recording process: one :class:`FlightWriter`, fed the parent's messages until "close" or "abort"
-    (or the pipe's end: the file is then closed with what came)."""
+def write_in_child(queue, pipe, path: str, vehicle_toml: str | None, metadata: dict) -> None:
+    """The recording process: one :class:`FlightWriter`, fed the parent's messages from ``queue`` until "close"
+    or "abort" (or the parent's end: the file is then closed with what came); replies on ``pipe``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent closes us
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:
@@ -119,9 +131,15 @@ def write_in_child(pipe, path: str, vehicle_toml: str | None, metadata: dict) ->
         return
     pipe.send(("ready", None))
     error = None
+    parent = multiprocessing.parent_process()
     while True:
         try:
-            message = pipe.recv()
+            message = queue.get(timeout=1.0)
+        except queue_module.Empty:
+            if parent is not None and not parent.is_alive():
+                message = ("close",)
+            else:
+                continue
         except (EOFError, OSError):
             message = ("close",)
         if message[0] in ("close", "abort"):
