@@ -26,7 +26,7 @@ from scipy.signal import butter, lfilter, lfilter_zi
 from factors import momentum, motor
 from factors.kinematics import rotor_air_velocity
 from factors.power_factor import PowerBlock
-from factorwind.signals.interpolation import pose_at
+from factorwind.estimation.stream_pose import pose_between
 from factorwind.signals.rotor_acceleration import derivative_noise_gain
 
 if TYPE_CHECKING:
@@ -105,7 +105,7 @@ class PowerStream:
             assert cal.power_p0 is not None and cal.power_beta is not None  # checked when the file is read
             p_meas = cal.power_p0 + cal.power_beta * p_meas / fm
             fm = cal.power_beta
-        at = pose_at(pose, t, gyro_t=None if imu is None else imu.t, gyro=None if imu is None else imu.gyro)
+        at = pose_between(pose, t, imu)
         v_h = momentum.hover_induced_velocity(v.diameters, v.c_t, w)
         motion = rotor_air_velocity(at.R_bn, at.velocity, np.zeros_like(at.velocity), at.omega_body,
                                     v.rotor_positions, self.body_to_rotor)
