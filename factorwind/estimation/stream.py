@@ -87,7 +87,7 @@ class OnlineEstimator:
         self.n_rotors = self.vehicle.n_rotors
         self._power, self._drag = "power" in cfg.sources, "drag" in cfg.sources
         self._chains = Chains.for_config(cfg, has_power=self._power, has_drag=self._drag)
-        self._buf: Buffer = {}
+        self._buf = Buffer()
         self._smoother = new_fixed_lag_smoother(cfg.solver)
         self._latest: dict[Chain, np.ndarray] = {}
         self._t0: float | None = None
@@ -121,8 +121,9 @@ class OnlineEstimator:
     def _esc_period(self) -> float:
         if self._period is not None:
             return self._period
-        esc = self._buf.get("esc")
-        return float(np.median(np.diff(esc["t"]))) if esc is not None and len(esc["t"]) > 2 else 0.0
+        if self._buf.count.get("esc", 0) <= 2:
+            return 0.0
+        return float(np.median(np.diff(self._buf["esc"]["t"])))
 
     def _power_delay(self, period: float) -> float:
         fs = 1.0 / period if period > 0 else np.inf
@@ -145,10 +146,10 @@ class OnlineEstimator:
         """
         need = self._needed()
         out, self._undelivered = self._undelivered, []
-        if any(s not in self._buf or len(self._buf[s]["t"]) < 2 for s in need):
+        if any(self._buf.count.get(s, 0) < 2 for s in need):
             return out
         if self._t0 is None:
-            self._t0 = max(self._buf["pose"]["t"][0], self._buf["esc"]["t"][0])
+            self._t0 = max(self._buf.first["pose"], self._buf.first["esc"])
         m = self._ready()
         if m == 0:
             return out
@@ -173,8 +174,8 @@ class OnlineEstimator:
         m = 0
         while True:
             end = self._t0 + (self._k + m + 1) * self.dt
-            if (b["pose"]["t"][-1] <= end + delay or b["esc"]["t"][-1] <= end + delay + period
-                    or (self._drag and b["imu"]["t"][-1] < end)):
+            if (b.last["pose"] <= end + delay or b.last["esc"] <= end + delay + period
+                    or (self._drag and b.last["imu"] < end)):
                 return m
             m += 1
 
@@ -207,6 +208,8 @@ class OnlineEstimator:
     def _inputs(self, m: int) -> GraphInputs:
         """The graph inputs of the next ``m`` intervals, binned as the whole stream's grid bins them."""
         assert self._t0 is not None
+        if self._period is None:  # the power filters are designed for it: fixed from the first interval on
+            self._period = self._esc_period()
         t0, dt, k = self._t0, self.dt, self._k
         start, end = t0 + k * dt, t0 + (k + m) * dt
         inputs = GraphInputs(t_start=t0 + dt * np.arange(k, k + m), dt=dt, origin=(t0, k, False))
@@ -229,7 +232,6 @@ class OnlineEstimator:
         """Run the ESC samples the intervals up to ``end`` (s) need through the carried filters."""
         if self._power_stream is None:
             period = self._esc_period()
-            self._period = period  # the filters are designed for it: fixed from now on
             self._power_stream = PowerStream(self.vehicle, self.cfg, self.calibration, period,
                                              self._power_delay(period))
         ps, esc = self._power_stream, self._buf["esc"]

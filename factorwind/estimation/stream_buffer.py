@@ -17,7 +17,53 @@ from factorwind.flightlog.flight import Esc, Imu, Pose
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
-Buffer = dict[str, dict[str, np.ndarray]]
+
+
+class Buffer(dict):
+    """stream → its arrays.  Appended chunks wait in ``pending`` and are joined when the stream is read, so
+    that pushing a few samples at a time costs what they cost, not the held window; ``first``, ``last`` (s)
+    and ``count`` per stream are kept without joining."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.pending: dict[str, list[dict[str, np.ndarray]]] = {}
+        self.first: dict[str, float] = {}
+        self.last: dict[str, float] = {}
+        self.count: dict[str, int] = {}
+
+    def add(self, stream: str, arrays: dict[str, np.ndarray]) -> None:
+        """Append checked arrays (``t`` first) of ``stream``."""
+        t = arrays["t"]
+        if stream not in self:
+            super().__setitem__(stream, arrays)
+            self.first[stream], self.count[stream] = float(t[0]), 0
+        else:
+            self.pending.setdefault(stream, []).append(arrays)
+        self.last[stream] = float(t[-1])
+        self.count[stream] += len(t)
+
+    def __getitem__(self, stream: str) -> dict[str, np.ndarray]:
+        chunks = self.pending.pop(stream, None)
+        if chunks:
+            old = super().__getitem__(stream)
+            super().__setitem__(stream, {k: np.concatenate([old[k], *(c[k] for c in chunks)]) for k in old})
+        return super().__getitem__(stream)
+
+    def get(self, stream: str, default: dict[str, np.ndarray] | None = None  # type: ignore[override]
+            ) -> dict[str, np.ndarray] | None:
+        return self[stream] if stream in self else default
+
+    def values(self) -> list[dict[str, np.ndarray]]:  # type: ignore[override]
+        return [self[s] for s in list(self)]
+
+    def items(self) -> list[tuple[str, dict[str, np.ndarray]]]:  # type: ignore[override]
+        return [(s, self[s]) for s in list(self)]
+
+    def replace(self, stream: str, arrays: dict[str, np.ndarray]) -> None:
+        """Put ``arrays`` (the joined stream, trimmed) in place of the stream's."""
+        super().__setitem__(stream, arrays)
+        self.first[stream], self.count[stream] = float(arrays["t"][0]), len(arrays["t"])
+
 # per stream, each field and its width (None: one column per rotor)
 FIELDS = {
     "imu": (("accel", 3), ("gyro", 3)),
@@ -34,7 +80,7 @@ def append(buf: Buffer, stream: str, t: ArrayLike, n_rotors: int, **fields: Arra
     if t.ndim != 1 or len(t) == 0:
         raise EstimationError(f"{where}: t: expected a non-empty (N,) array of seconds, got shape {t.shape}")
     spec = FIELDS[stream] + ((("angular_velocity", 3),) if "angular_velocity" in fields else ())
-    old = buf.get(stream)
+    old = super(Buffer, buf).get(stream)  # its first chunk: the fields only
     if old is not None and set(old) != {"t", *(name for name, _ in spec)}:
         raise EstimationError(f"{where}: angular_velocity: given in some calls and not in others")
     arrays = _shaped(where, spec, len(t), n_rotors, fields)
@@ -49,16 +95,13 @@ def append(buf: Buffer, stream: str, t: ArrayLike, n_rotors: int, **fields: Arra
             i = int(np.argmax(bad))
             raise EstimationError(f"{where}: orientation: sample {i} has norm {norm[i]:.4g}; expected a unit "
                                   "quaternion [w, x, y, z]")
-    last = old["t"][-1] if old is not None else -np.inf
+    last = buf.last.get(stream, -np.inf)
     steps = np.diff(np.r_[last, t])
     if np.any(steps <= 0):
         i = int(np.argmax(steps <= 0))
         raise EstimationError(f"{where}: t: sample {i} ({t[i]:.6f} s) is not after the previous one "
                               f"({(last if i == 0 else t[i - 1]):.6f} s); samples must arrive in time order")
-    if old is None:
-        buf[stream] = {"t": t, **arrays}
-    else:
-        buf[stream] = {k: np.concatenate([old[k], v]) for k, v in {"t": t, **arrays}.items()}
+    buf.add(stream, {"t": t, **arrays})
 
 
 def _shaped(where: str, spec, n: int, n_rotors: int, fields: dict) -> dict[str, np.ndarray]:
@@ -87,10 +130,9 @@ def bracketing(b: dict[str, np.ndarray], lo: float, hi: float) -> dict[str, np.n
 def trim(buf: Buffer, since: float) -> None:
     """Drop the samples before ``since`` (s), keeping the last two of each stream (interpolation brackets)."""
     for stream, b in buf.items():
-        keep = b["t"] >= since
-        keep[-2:] = True
-        if not keep.all():
-            buf[stream] = {k: v[keep] for k, v in b.items()}
+        i = min(int(np.searchsorted(b["t"], since, side="left")), len(b["t"]) - 2)
+        if i > 0:
+            buf.replace(stream, {k: v[i:] for k, v in b.items()})
 
 
 def as_pose(p: dict[str, np.ndarray]) -> Pose:
