@@ -39,6 +39,9 @@ USED = ("HEARTBEAT", "SYSTEM_TIME", "HIGHRES_IMU", "SCALED_IMU", "ATTITUDE_QUATE
         "ODOMETRY", "ESC_STATUS", "ESC_INFO", *ESC_TELEMETRY_FIRST)
 
 
+_UNSET = object()
+
+
 def esc_order(vehicle) -> list[int]:
     """ESC index of each rotor, from the optional ``esc = N`` (0-based) of the vehicle file's ``[[rotor]]``
     tables (range-checked when the file is read); rotors without it take their position in the file.
@@ -82,6 +85,7 @@ class _Stream:
 
     def __init__(self, name: str, counts: Counter):
         self.name, self.counts = name, counts
+        self._samples = f"{name}:samples"
         self.last: float | None = None
         self.rows: list[tuple] = []
 
@@ -91,7 +95,7 @@ class _Stream:
             return False
         self.last = t
         self.rows.append((t, *fields))
-        self.counts[f"{self.name}:samples"] += 1
+        self.counts[self._samples] += 1
         return True
 
     def take(self) -> list[tuple]:
@@ -116,6 +120,7 @@ class Assembler:
         self._telemetry: dict[int, tuple] = {}
         self._angular_velocity: bool | None = None
         self.source: dict[str, str] = {}  # stream → the message type feeding it
+        self._handlers: dict = {}
 
     # -- input -----------------------------------------------------------------------------------------
 
@@ -137,7 +142,9 @@ class Assembler:
             return
         self.address = address if address is not None else self.address
         self.counts[kind] += 1
-        handler = getattr(self, "_" + kind.lower(), None)
+        handler = self._handlers.get(kind, _UNSET)
+        if handler is _UNSET:  # looked up once per message type
+            handler = self._handlers[kind] = getattr(self, "_" + kind.lower(), None)
         if handler is not None:
             handler(msg)
         elif kind.startswith("ESC_TELEMETRY_"):
