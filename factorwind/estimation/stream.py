@@ -134,6 +134,19 @@ class OnlineEstimator:
         """s from an estimate's stamp to the data it needs: half an interval plus the ESC filter's delay."""
         return 0.5 * self.dt + self._power_delay(self._esc_period())
 
+    def waiting_for(self) -> dict[str, float]:
+        """Stream → the time (s) its newest sample must pass before the next interval can be estimated (the
+        samples can wait with the caller until then); empty before the first pose and ESC samples."""
+        if self._t0 is None:
+            return {}
+        period = self._esc_period()
+        delay = self._power_delay(period)
+        end = self._t0 + (self._k + 1) * self.dt
+        need = {"pose": end + delay, "esc": end + delay + period}
+        if self._drag:
+            need["imu"] = np.nextafter(end, -np.inf)  # the IMU to the end itself
+        return need
+
     def _needed(self) -> tuple[str, ...]:
         return ("pose", "esc") + (("imu",) if self._drag else ())
 

@@ -38,6 +38,7 @@ ENABLE_HINT = {
 RECEIVE_BUFFER = 8 << 20  # bytes
 GAP = 0.5  # s between two samples of a stream: a link drop
 MISSING_AFTER = 3.0  # s of heartbeats without a stream before saying which one is missing
+DRAIN_EVERY = 0.2  # s at most between handing samples to the estimator and the recording
 READ_BUDGET = 0.005  # s of reading datagrams before the samples they completed go to the estimator
 
 
@@ -173,6 +174,7 @@ class LiveSession:
         last_packet = None
         status_counts: Counter = Counter()
         heartbeat_since = None
+        last_drain = wall0
         warned: dict[str, float] = {}
         while not self._stopping:
             now = time.monotonic()
@@ -199,8 +201,13 @@ class LiveSession:
                     if heartbeat_since is None:  # the first message of the target system
                         heartbeat_since = time.monotonic()
                         conn.mav.srcSystem = asm.system  # a companion computer speaks as its vehicle's system
-            batch = asm.drain()
+            # the samples wait in the assembler until they complete an interval (or DRAIN_EVERY s):
+            # pushed a few at a time they would cost their checks and joins a hundred times a second
+            need = est.waiting_for()
+            due = not need or all((getattr(asm, s).last or -np.inf) > v for s, v in need.items())
+            batch = asm.drain() if due or time.monotonic() - last_drain >= DRAIN_EVERY else {}
             if batch:
+                last_drain = time.monotonic()
                 self._push(batch)
                 if not self._ready_after_gap(batch):
                     if recorder is not None:
