@@ -1,12 +1,16 @@
 """Benchmark of the live MAVLink path on the loopback: replay → ``factorwind live`` (a subprocess) → WIND_COV.
 
-    python scripts/bench_live.py [--flight datasets/sample-flight.mcap] [--duration 60] [--only latency,cpu,faults]
+    python scripts/bench_live.py [--flight datasets/sample-flight.mcap] [--duration 60]
+                                 [--only update,latency,cpu,faults]
 
 * latency: replay at ``--latency-speed`` (10×); per WIND_COV, the time from the replay's write of the last
   input its interval needs (the first pose and ESC sample past the interval's end plus the ESC filter's delay,
   and the IMU to its end) to the WIND_COV's arrival here (end to end, both clocks CLOCK_MONOTONIC), and the
   live process's own figure (newest datagram read → WIND_COV written); p50 / p99.
 * cpu: replay at 1× for ``--cpu-duration`` s; the live process's CPU time over the span it received packets.
+* update: the estimator alone in this process: the flight pushed in ``--chunk`` s pieces (as ``live`` hands
+  them over), the wall and CPU time of every ``OnlineEstimator.update`` that completed an interval, per
+  interval, after the first ``--warmup`` s (median / p99), and its winds against ``estimate --method online``.
 * faults: horizontal RMSE against ``/wind/truth`` of ``estimate --method online`` on the flight, of live
   loss-free, live with 10 % loss, and live with a 5 s drop; and how soon estimates resume after the drop.
 
@@ -136,6 +140,45 @@ def needed_time(flight, t_mid: np.ndarray, dt: float, latency: float) -> np.ndar
                               first(flight.imu.t, end, strict=False)])
 
 
+def update_cost(flight, cfg, duration: float, chunk: float, warmup: float) -> dict:
+    """Per-interval wall and CPU ms of OnlineEstimator.update in this process (see the module docstring)."""
+    from factorwind.estimation.stream import OnlineEstimator
+
+    est = OnlineEstimator(flight.vehicle, cfg)
+    t_first = flight.pose.t[0]
+    edges = np.arange(t_first, t_first + duration + chunk, chunk)
+    wall, cpu, out = [], [], []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        for name in ("imu", "esc", "pose"):
+            s = getattr(flight, name)
+            m = (s.t >= a) & (s.t < b)
+            if not m.any():
+                continue
+            if name == "imu":
+                est.add_imu(s.t[m], s.accel[m], s.gyro[m])
+            elif name == "esc":
+                est.add_esc(s.t[m], s.rotor_speed[m], s.current[m])
+            else:
+                est.add_pose(s.t[m], s.position[m], s.velocity[m], s.orientation[m],
+                             None if s.angular_velocity is None else s.angular_velocity[m])
+        tic, c0 = time.perf_counter(), time.process_time()
+        done = est.update()
+        if done and a >= t_first + warmup:
+            wall.append((time.perf_counter() - tic) / len(done))
+            cpu.append((time.process_time() - c0) / len(done))
+        out += done
+    ref = estimate(flight, method="online", config=cfg)
+    t = np.array([e.t for e in out])
+    k = np.searchsorted(ref.t, t - 1e-9)
+    wind = np.array([e.wind for e in out])
+    sigma = np.sqrt(np.einsum("kii->ki", np.array([e.covariance for e in out])))
+    ms = {"wall": np.array(wall) * 1e3, "cpu": np.array(cpu) * 1e3}
+    return {"intervals": len(wall), **{f"{name}_ms": {"p50": float(np.median(v)), "p99": float(np.percentile(v, 99))}
+                                       for name, v in ms.items()},
+            "max_abs_wind_diff_vs_estimate_online": float(np.max(np.abs(wind - ref.wind[k]))),
+            "max_rel_sigma_diff": float(np.max(np.abs(sigma / ref.sigma[k] - 1)))}
+
+
 def horizontal_rmse(t, wind, truth) -> float:
     tw = np.column_stack([np.interp(t, truth.t, truth.wind[:, i]) for i in range(2)])
     return float(np.sqrt(np.mean(np.sum((wind[:, :2] - tw) ** 2, axis=1))))
@@ -150,7 +193,9 @@ def main(argv=None) -> int:
     p.add_argument("--drop-speed", type=float, default=1.0,
                    help="replay speed of the drop run (1: the wall-clock resume time means what it says)")
     p.add_argument("--cpu-duration", type=float, default=20.0, help="s replayed at 1x for the CPU figure")
-    p.add_argument("--only", default="latency,cpu,faults")
+    p.add_argument("--chunk", type=float, default=0.02, help="s of samples pushed at a time (update)")
+    p.add_argument("--warmup", type=float, default=3.0, help="s of the flight not timed (update)")
+    p.add_argument("--only", default="update,latency,cpu,faults")
     args = p.parse_args(argv)
     parts = set(args.only.split(","))
     path = Path(args.flight)
@@ -171,6 +216,10 @@ def main(argv=None) -> int:
             e2e = (np.array([h[0] for h in heard]) - writes[k, 1]) * 1e3
             return {"p50": float(np.percentile(e2e, 50)), "p99": float(np.percentile(e2e, 99))}
 
+        if "update" in parts:
+            noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
+            report["update"] = update_cost(flight, EstimatorConfig(noise=noise), args.duration, args.chunk,
+                                           args.warmup)
         if "latency" in parts:
             stats, heard, writes, _ = run_pair(flight, path, folder, "latency", args.latency_speed, args.duration)
             report["latency"] = {"speed": args.latency_speed, "wind_cov": len(heard),
