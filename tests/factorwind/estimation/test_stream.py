@@ -51,9 +51,9 @@ def test_streaming_matches_the_batch_online_estimate(flight):
     assert len(out) == len(batch.t) and np.allclose(t, batch.t)
     wind = np.array([e.wind for e in out])
     sigma = np.sqrt(np.einsum("kii->ki", np.array([e.covariance for e in out])))
-    # the same graph, each interval built from a 1.5 s window: equal up to the filters' forgotten start
-    assert np.max(np.abs(wind - batch.wind)) < 0.01
-    np.testing.assert_allclose(sigma, batch.sigma, rtol=0.01)
+    # the same graph, the causal filters carried across updates: the batch's values to rounding
+    assert np.max(np.abs(wind - batch.wind)) < 1e-8
+    np.testing.assert_allclose(sigma, batch.sigma, rtol=1e-8)
     assert est.latest.t == out[-1].t
     assert est.latency == pytest.approx(batch.summary.latency_seconds, abs=1e-3)
     # memory: the buffers hold the window, not the flight (IMU 500 Hz × (1.5 s + latency + a chunk))
