@@ -22,6 +22,7 @@ completes (``incomplete``).  Conversions are :mod:`factorwind.live.units`.
 
 from __future__ import annotations
 
+import math
 from collections import Counter, deque
 
 import numpy as np
@@ -215,7 +216,9 @@ class Assembler:
             if t > att[-1][0]:
                 return  # its attitude has not come yet
             self._positions.popleft()
-            later = next((i for i, a in enumerate(att) if a[0] >= t), None)
+            later = len(att) - 1  # the first attitude not before t; they come in order, so search from the end
+            while later > 0 and att[later - 1][0] >= t:
+                later -= 1
             if att[later][0] == t:
                 q, rates = att[later][1], att[later][2]
             elif later == 0 or att[later][0] - att[later - 1][0] > MAX_ATTITUDE_GAP:
@@ -225,15 +228,15 @@ class Assembler:
                 (t0, q0, r0), (t1, q1, r1) = att[later - 1], att[later]
                 s = (t - t0) / (t1 - t0)
                 q, rates = _slerp(q0, q1, s), r0 + s * (r1 - r0)
-            self._put_pose(t, np.array(p, dtype=np.float64), np.array(v, dtype=np.float64), q, rates)
+            self._put_pose(t, p, v, q, rates)
 
     def _put_pose(self, t, p, v, q, rates) -> None:
         if self._angular_velocity is None:  # all pose samples carry it or none do (the estimator's contract)
-            self._angular_velocity = bool(np.all(np.isfinite(rates)))
-        if self._angular_velocity and not np.all(np.isfinite(rates)):
+            self._angular_velocity = _finite(rates)
+        if self._angular_velocity and not _finite(rates):
             self.counts["pose:no_angular_velocity"] += 1
             return
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and np.all(np.isfinite(q))):
+        if not (_finite(p) and _finite(v) and _finite(q)):
             self.counts["pose:not_finite"] += 1
             return
         self.pose.put(t, p, v, q, rates if self._angular_velocity else None)
@@ -301,6 +304,11 @@ class Assembler:
             if rows[0][4] is not None:
                 out["pose"]["angular_velocity"] = np.array([r[4] for r in rows])
         return out
+
+
+def _finite(x) -> bool:
+    """Whether every element of a short vector is finite (per message: cheaper than numpy's call)."""
+    return all(math.isfinite(c) for c in x)
 
 
 def _slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
