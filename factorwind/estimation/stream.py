@@ -252,8 +252,9 @@ class OnlineEstimator:
         a = int(np.searchsorted(t, ps.last, side="right"))
         b = int(np.searchsorted(t, end + ps.delay, side="left"))  # filtered samples at t − delay < end
         if b > a:
-            imu = bracketing(self._buf["imu"], t[a], t[b - 1]) if "imu" in self._buf else None
             pose = as_pose(bracketing(self._buf["pose"], t[a], t[b - 1]))
+            gyro = pose.angular_velocity is None and "imu" in self._buf  # the body rate from the gyro
+            imu = bracketing(self._buf["imu"], t[a], t[b - 1]) if gyro else None
             ps.add(t[a:b], esc["rotor_speed"][a:b], esc["current"][a:b], pose, None if imu is None else as_imu(imu))
         return ps
 

@@ -65,10 +65,7 @@ class PowerStream:
         self.fs = 1.0 / period
         self.accel_cutoff = min(pw.rotor_accel_cutoff, pw.esc_cutoff)
         self.filtered = pw.esc_cutoff / (self.fs / 2) < 1.0  # else lowpass skips the filter
-        self._lp = {}
-        if self.filtered:
-            b, a = butter(2, pw.esc_cutoff / (self.fs / 2))
-            self._lp = {name: _Lowpass(b, a) for name in ("w", "cur", "motion", "W2R")}
+        self._lp = _Lowpass(*butter(2, pw.esc_cutoff / (self.fs / 2))) if self.filtered else None
         self._acc = _Lowpass(*butter(2, min(self.accel_cutoff / (self.fs / 2), 0.99)))
         self.sigma_wdot = cfg.noise.rotor_speed * derivative_noise_gain(self.fs, self.accel_cutoff, causal=True)
         self.body_to_rotor = vehicle.body_to_rotor  # (n,3,3), a property computed on every access
@@ -97,21 +94,24 @@ class PowerStream:
         steps = np.where(t - t_prev > 0, t - t_prev, 1.0)[:, None]
         d = np.diff(np.vstack([w_prev, rotor_speed]), axis=0) / steps
         w_dot = self._acc(d, restart)
-        w = self._lp["w"](rotor_speed, restart) if self.filtered else rotor_speed
-        cur = self._lp["cur"](current, restart) if self.filtered else current
+        at = pose_between(pose, t, imu)
+        motion = rotor_air_velocity(at.R_bn, at.velocity, np.zeros_like(at.velocity), at.omega_body,
+                                    v.rotor_positions, self.body_to_rotor)
+        W2R = np.einsum("kij,nlj->nkil", self.body_to_rotor, at.R_bn)
+        w, cur = rotor_speed, current
+        if self._lp is not None:  # one filter over every column: speed, current, the air motion, the rotations
+            N, n = rotor_speed.shape
+            f = self._lp(np.concatenate([rotor_speed, current, motion.reshape(N, -1), W2R.reshape(N, -1)], axis=1),
+                         restart)
+            w, cur, motion, W2R = (f[:, :n], f[:, n:2 * n], f[:, 2 * n:5 * n].reshape(N, n, 3),
+                                   f[:, 5 * n:].reshape(N, n, 3, 3))
         fm: np.ndarray | float = v.figure_of_merit
         p_meas = motor.aero_power_from_esc(cur, w, w_dot, v.k_q0, v.k_q1, v.rotor_inertia, fm)
         if cal is not None and cal.power_model == "affine":
             assert cal.power_p0 is not None and cal.power_beta is not None  # checked when the file is read
             p_meas = cal.power_p0 + cal.power_beta * p_meas / fm
             fm = cal.power_beta
-        at = pose_between(pose, t, imu)
         v_h = momentum.hover_induced_velocity(v.diameters, v.c_t, w)
-        motion = rotor_air_velocity(at.R_bn, at.velocity, np.zeros_like(at.velocity), at.omega_body,
-                                    v.rotor_positions, self.body_to_rotor)
-        W2R = np.einsum("kij,nlj->nkil", self.body_to_rotor, at.R_bn)
-        if self.filtered:
-            motion, W2R = self._lp["motion"](motion, restart), self._lp["W2R"](W2R, restart)
         noise = self._noise(cur, w, w_dot, v_h, p_meas, fm)
         # gap_mask(t, t, 5 / fs) of build_power: no sample right after an ESC gap (its derivative spans it)
         after_gap = gap > 5.0 / self.fs
