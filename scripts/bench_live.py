@@ -1,7 +1,7 @@
 """Benchmark of the live MAVLink path on the loopback: replay → ``factorwind live`` (a subprocess) → WIND_COV.
 
     python scripts/bench_live.py [--flight datasets/sample-flight.mcap] [--duration 60]
-                                 [--only update,latency,cpu,faults]
+                                 [--only update,stages,latency,cpu,faults]
 
 * latency: replay at ``--latency-speed`` (10×); per WIND_COV, the time from the replay's write of the last
   input its interval needs (the first pose and ESC sample past the interval's end plus the ESC filter's delay,
@@ -11,6 +11,9 @@
 * update: the estimator alone in this process: the flight pushed in ``--chunk`` s pieces (as ``live`` hands
   them over), the wall and CPU time of every ``OnlineEstimator.update`` that completed an interval, per
   interval, after the first ``--warmup`` s (median / p99), and its winds against ``estimate --method online``.
+* stages: the live loop's stages offline in this process: ``--duration`` s of the flight replayed as fast as
+  the loopback takes it into a socket, then its datagrams decoded, assembled, handed to the estimator and
+  estimated as ``live`` does it; CPU ms per second of flight of each stage.
 * faults: horizontal RMSE against ``/wind/truth`` of ``estimate --method online`` on the flight, of live
   loss-free, live with 10 % loss, and live with a 5 s drop; and how soon estimates resume after the drop.
 
@@ -179,6 +182,61 @@ def update_cost(flight, cfg, duration: float, chunk: float, warmup: float) -> di
             "max_rel_sigma_diff": float(np.max(np.abs(sigma / ref.sigma[k] - 1)))}
 
 
+def stage_costs(flight, cfg, duration: float) -> dict:
+    """CPU ms per flight second of decoding, assembling, handing over and estimating (module docstring)."""
+    import socket
+
+    from factorwind.estimation.stream import OnlineEstimator
+    from factorwind.live.dialect import mavlink
+    from factorwind.live.fastdecode import FrameDecoder
+    from factorwind.live.receiver import Assembler, esc_order
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 16 << 20)
+    rx.bind(("127.0.0.1", 0))
+    conn = connect(f"udpout:127.0.0.1:{rx.getsockname()[1]}", source_system=1, source_component=1, input=False)
+    replay(flight, conn, speed=20.0, duration=duration)
+    rx.settimeout(0.5)
+    grams = []
+    try:
+        while True:
+            grams.append(rx.recv(65536))
+    except (TimeoutError, OSError):
+        pass
+    rx.close()
+    mod = mavlink()
+    mav, dec = mod.MAVLink(None), FrameDecoder(mod)
+    asm, est = Assembler(flight.vehicle.n_rotors, esc_order(flight.vehicle)), OnlineEstimator(flight.vehicle, cfg)
+    cpu = dict.fromkeys(("decode", "assemble", "hand_over", "estimate"), 0.0)
+    n_est = 0
+    for i in range(0, len(grams), 10):  # about what a loop iteration reads at 10x
+        c = time.process_time()
+        msgs = [m for g in grams[i:i + 10] for m in dec.parse(g, mav)]
+        cpu["decode"] += time.process_time() - c
+        c = time.process_time()
+        for m in msgs:
+            asm.feed(m)
+        need = est.waiting_for()
+        batch = asm.drain() if not need or all((getattr(asm, k).last or -np.inf) > v for k, v in need.items()) \
+            else {}
+        cpu["assemble"] += time.process_time() - c
+        c = time.process_time()
+        for name, b in batch.items():
+            if name == "imu":
+                est.add_imu(b["t"], b["accel"], b["gyro"])
+            elif name == "esc":
+                est.add_esc(b["t"], b["rotor_speed"], b["current"])
+            else:
+                est.add_pose(b["t"], b["position"], b["velocity"], b["orientation"], b.get("angular_velocity"))
+        cpu["hand_over"] += time.process_time() - c
+        c = time.process_time()
+        n_est += len(est.update()) if batch else 0
+        cpu["estimate"] += time.process_time() - c
+    per_s = {k: v / duration * 1e3 for k, v in cpu.items()}
+    return {"datagrams": len(grams), "messages": dec.fast + dec.passed, "estimates": n_est,
+            "cpu_ms_per_flight_second": per_s, "total": sum(per_s.values())}
+
+
 def horizontal_rmse(t, wind, truth) -> float:
     tw = np.column_stack([np.interp(t, truth.t, truth.wind[:, i]) for i in range(2)])
     return float(np.sqrt(np.mean(np.sum((wind[:, :2] - tw) ** 2, axis=1))))
@@ -195,7 +253,7 @@ def main(argv=None) -> int:
     p.add_argument("--cpu-duration", type=float, default=20.0, help="s replayed at 1x for the CPU figure")
     p.add_argument("--chunk", type=float, default=0.02, help="s of samples pushed at a time (update)")
     p.add_argument("--warmup", type=float, default=3.0, help="s of the flight not timed (update)")
-    p.add_argument("--only", default="update,latency,cpu,faults")
+    p.add_argument("--only", default="update,stages,latency,cpu,faults")
     args = p.parse_args(argv)
     parts = set(args.only.split(","))
     path = Path(args.flight)
@@ -220,6 +278,9 @@ def main(argv=None) -> int:
             noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
             report["update"] = update_cost(flight, EstimatorConfig(noise=noise), args.duration, args.chunk,
                                            args.warmup)
+        if "stages" in parts:
+            noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))
+            report["stages"] = stage_costs(flight, EstimatorConfig(noise=noise), min(args.duration, 20.0))
         if "latency" in parts:
             stats, heard, writes, _ = run_pair(flight, path, folder, "latency", args.latency_speed, args.duration)
             report["latency"] = {"speed": args.latency_speed, "wind_cov": len(heard),
