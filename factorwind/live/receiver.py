@@ -22,6 +22,7 @@ completes (``incomplete``).  Conversions are :mod:`factorwind.live.units`.
 
 from __future__ import annotations
 
+import math
 from collections import Counter, deque
 
 import numpy as np
@@ -37,6 +38,9 @@ ESC_TELEMETRY_FIRST = {"ESC_TELEMETRY_1_TO_4": 0, "ESC_TELEMETRY_5_TO_8": 4, "ES
                        "ESC_TELEMETRY_25_TO_28": 24, "ESC_TELEMETRY_29_TO_32": 28}
 USED = ("HEARTBEAT", "SYSTEM_TIME", "HIGHRES_IMU", "SCALED_IMU", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED",
         "ODOMETRY", "ESC_STATUS", "ESC_INFO", *ESC_TELEMETRY_FIRST)
+
+
+_UNSET = object()
 
 
 def esc_order(vehicle) -> list[int]:
@@ -82,6 +86,7 @@ class _Stream:
 
     def __init__(self, name: str, counts: Counter):
         self.name, self.counts = name, counts
+        self._samples = f"{name}:samples"
         self.last: float | None = None
         self.rows: list[tuple] = []
 
@@ -91,7 +96,7 @@ class _Stream:
             return False
         self.last = t
         self.rows.append((t, *fields))
-        self.counts[f"{self.name}:samples"] += 1
+        self.counts[self._samples] += 1
         return True
 
     def take(self) -> list[tuple]:
@@ -116,6 +121,7 @@ class Assembler:
         self._telemetry: dict[int, tuple] = {}
         self._angular_velocity: bool | None = None
         self.source: dict[str, str] = {}  # stream → the message type feeding it
+        self._handlers: dict = {}
 
     # -- input -----------------------------------------------------------------------------------------
 
@@ -137,7 +143,9 @@ class Assembler:
             return
         self.address = address if address is not None else self.address
         self.counts[kind] += 1
-        handler = getattr(self, "_" + kind.lower(), None)
+        handler = self._handlers.get(kind, _UNSET)
+        if handler is _UNSET:  # looked up once per message type
+            handler = self._handlers[kind] = getattr(self, "_" + kind.lower(), None)
         if handler is not None:
             handler(msg)
         elif kind.startswith("ESC_TELEMETRY_"):
@@ -208,7 +216,9 @@ class Assembler:
             if t > att[-1][0]:
                 return  # its attitude has not come yet
             self._positions.popleft()
-            later = next((i for i, a in enumerate(att) if a[0] >= t), None)
+            later = len(att) - 1  # the first attitude not before t; they come in order, so search from the end
+            while later > 0 and att[later - 1][0] >= t:
+                later -= 1
             if att[later][0] == t:
                 q, rates = att[later][1], att[later][2]
             elif later == 0 or att[later][0] - att[later - 1][0] > MAX_ATTITUDE_GAP:
@@ -218,15 +228,15 @@ class Assembler:
                 (t0, q0, r0), (t1, q1, r1) = att[later - 1], att[later]
                 s = (t - t0) / (t1 - t0)
                 q, rates = _slerp(q0, q1, s), r0 + s * (r1 - r0)
-            self._put_pose(t, np.array(p, dtype=np.float64), np.array(v, dtype=np.float64), q, rates)
+            self._put_pose(t, p, v, q, rates)
 
     def _put_pose(self, t, p, v, q, rates) -> None:
         if self._angular_velocity is None:  # all pose samples carry it or none do (the estimator's contract)
-            self._angular_velocity = bool(np.all(np.isfinite(rates)))
-        if self._angular_velocity and not np.all(np.isfinite(rates)):
+            self._angular_velocity = _finite(rates)
+        if self._angular_velocity and not _finite(rates):
             self.counts["pose:no_angular_velocity"] += 1
             return
-        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v)) and np.all(np.isfinite(q))):
+        if not (_finite(p) and _finite(v) and _finite(q)):
             self.counts["pose:not_finite"] += 1
             return
         self.pose.put(t, p, v, q, rates if self._angular_velocity else None)
@@ -294,6 +304,11 @@ class Assembler:
             if rows[0][4] is not None:
                 out["pose"]["angular_velocity"] = np.array([r[4] for r in rows])
         return out
+
+
+def _finite(x) -> bool:
+    """Whether every element of a short vector is finite (per message: cheaper than numpy's call)."""
+    return all(math.isfinite(c) for c in x)
 
 
 def _slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:

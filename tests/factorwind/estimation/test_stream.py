@@ -5,7 +5,7 @@ import pytest
 from synthetic import make_flight
 
 from factorwind.errors import EstimationError
-from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
+from factorwind.estimation import EstimatorConfig, SensorNoise, estimate, stream
 from factorwind.estimation.stream import OnlineEstimator
 from factorwind.vehicle import bundled_vehicle
 
@@ -51,9 +51,9 @@ def test_streaming_matches_the_batch_online_estimate(flight):
     assert len(out) == len(batch.t) and np.allclose(t, batch.t)
     wind = np.array([e.wind for e in out])
     sigma = np.sqrt(np.einsum("kii->ki", np.array([e.covariance for e in out])))
-    # the same graph, each interval built from a 1.5 s window: equal up to the filters' forgotten start
-    assert np.max(np.abs(wind - batch.wind)) < 0.01
-    np.testing.assert_allclose(sigma, batch.sigma, rtol=0.01)
+    # the same graph, the causal filters carried across updates: the batch's values to rounding
+    assert np.max(np.abs(wind - batch.wind)) < 1e-8
+    np.testing.assert_allclose(sigma, batch.sigma, rtol=1e-8)
     assert est.latest.t == out[-1].t
     assert est.latency == pytest.approx(batch.summary.latency_seconds, abs=1e-3)
     # memory: the buffers hold the window, not the flight (IMU 500 Hz × (1.5 s + latency + a chunk))
@@ -97,15 +97,15 @@ def test_an_unsolvable_graph_is_one_clear_error(flight):
 ])
 def test_estimates_finished_before_a_failure_come_with_the_next_update(flight, monkeypatch, error, match):
     est = OnlineEstimator(HEXA, CFG)
-    step, calls = est._step, []
+    step, calls = stream.online_step, []
 
-    def failing_third(start):
-        calls.append(start)
+    def failing_third(smoother, builder, j, latest):
+        calls.append(float(builder.inputs.t_start[j]))
         if len(calls) == 3:
             raise error
-        return step(start)
+        return step(smoother, builder, j, latest)
 
-    monkeypatch.setattr(est, "_step", failing_third)
+    monkeypatch.setattr(stream, "online_step", failing_third)
     for s, add in ((flight.imu, lambda m: est.add_imu(flight.imu.t[m], flight.imu.accel[m], flight.imu.gyro[m])),
                    (flight.esc, lambda m: est.add_esc(flight.esc.t[m], flight.esc.rotor_speed[m],
                                                       flight.esc.current[m])),
@@ -117,3 +117,25 @@ def test_estimates_finished_before_a_failure_come_with_the_next_update(flight, m
     kept = est.update()  # the two finished before the failure, then the failed interval is tried again
     assert len(kept) >= 3 and kept[0].t < kept[1].t
     assert [e.t for e in kept[:3]] == pytest.approx([c + 0.5 * est.dt for c in calls[:3]])
+
+
+def test_stream_drag_and_pose_are_build_drags_and_pose_ats(flight):
+    from factorwind.estimation.drag_inputs import build_drag
+    from factorwind.estimation.inputs import GraphInputs
+    from factorwind.estimation.stream_drag import stream_drag
+    from factorwind.estimation.stream_pose import pose_between
+    from factorwind.signals.interpolation import pose_at
+
+    cfg = CFG.with_(calibration={"states": ("force_bias",)})
+    for k0 in (0, 7):  # the stream's first interval and a later block of three
+        ours, theirs = (GraphInputs(t_start=0.2 * np.arange(k0, k0 + 3), dt=0.2, origin=(0.0, k0, False))
+                        for _ in range(2))
+        stream_drag(ours, flight, HEXA, cfg, None)
+        build_drag(theirs, flight, HEXA, cfg, None)
+        for name in ("A", "b", "sigma", "ok", "R_bn", "velocity", "accel_xy", "accel_sigma", "force"):
+            np.testing.assert_allclose(getattr(ours.drag, name), getattr(theirs.drag, name), rtol=1e-12, atol=1e-12)
+        assert ours.counts == theirs.counts
+    t = np.linspace(-0.05, 3.0, 97)  # outside the data too
+    a, b = pose_at(flight.pose, t, gyro_t=flight.imu.t, gyro=flight.imu.gyro), pose_between(flight.pose, t, flight.imu)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_allclose(y, x, atol=1e-12)
