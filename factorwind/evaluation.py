@@ -136,6 +136,23 @@ def metrics(t, wind, covariance, truth_t, truth_wind, *, skip: float = 2.0) -> d
     return out
 
 
+def message_flag_episodes(t, flags) -> list[dict]:
+    """Episodes ``{"flag", "start", "end"}`` (s, in ``t``'s clock) of the per-message flags (K sequences of strings).
+
+    An episode is a run of consecutive estimates carrying the same flag, from the first one's time to the last's;
+    episodes are ordered by start, then flag.
+    """
+    t = np.asarray(t, dtype=float)
+    names = sorted({f for row in flags for f in row})
+    out = []
+    for name in names:
+        on = np.array([name in row for row in flags], dtype=bool)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(np.int8), [0]])))
+        out += [{"flag": name, "start": float(t[a]), "end": float(t[b - 1])} for a, b in zip(edges[::2], edges[1::2],
+                                                                                              strict=True)]
+    return sorted(out, key=lambda e: (e["start"], e["flag"]))
+
+
 def format_table(results: dict[str, dict]) -> str:
     """A plain-text table, one row per topic: NEES horizontal (2 ideal) and 3-D (3 ideal) beside the per-axis
     2σ coverage (0.954 ideal)."""

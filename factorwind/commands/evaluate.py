@@ -137,6 +137,21 @@ def flagged(metadata: dict) -> dict[str, list[dict]]:
     return out
 
 
+def episodes_of(est, metadata_flags: dict[str, list[dict]]) -> dict[str, list[dict]]:
+    """Flagged episodes per topic: from the messages' own ``flags`` where the topic has any, else the summary's.
+
+    The messages' flags are what a reader of the file sees without factorwind's metadata; a topic whose messages
+    hold none keeps the summary's episodes (files written before the field existed; an empty list: none flagged).
+    """
+    from factorwind.evaluation import message_flag_episodes
+
+    out = dict(metadata_flags)
+    for topic, s in est.estimates.items():
+        if s.flags is not None and any(len(row) for row in s.flags):
+            out[topic] = message_flag_episodes(s.t, s.flags)
+    return out
+
+
 def flag_lines(flags: dict[str, list[dict]]) -> list[str]:
     """One line per flagged episode (``/wind/estimate: contact from 20.0 to 23.4 s``), or that none was."""
     lines = []
@@ -165,7 +180,10 @@ def run(args):
             title = f"{name}: wind estimate against " + (
                 "its true wind" if source is truth else f"the true wind in {Path(args.truth).name}")
             plot_wind(png, series, truth=(truth.wind_truth.t, truth.wind_truth.wind), power=power, title=title)
-    flags = flagged(est.metadata)
+    flags = episodes_of(est, flagged(est.metadata))
+    for topic, s in est.estimates.items():
+        if s.flags is not None and topic in results and any(len(row) for row in s.flags):
+            results[topic]["flagged_fraction"] = float(np.mean([len(row) > 0 for row in s.flags]))
     if args.json:
         for topic, episodes in flags.items():
             if topic in results:

@@ -56,6 +56,8 @@ def write_estimates(path: str | Path, series_list: Sequence[WindSeries], flight:
             fields = {"wind": wind[keep]}
             if has_cov:
                 fields["covariance"] = cov[keep]
+            if s.flags is not None:  # documented: a message carries "flags" only where a test found something
+                fields["flags"] = [f for f, k in zip(s.flags, keep, strict=True) if k]
             w.write_topic(s.topic, t_ns, **fields)
 
 

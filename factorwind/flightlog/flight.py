@@ -90,10 +90,13 @@ class Wind(Series):
 
 @dataclass(eq=False)
 class WindEstimate(Series):
-    """A wind estimate: wind (N, 3) NED m/s and its covariance (N, 3, 3) (m/s)², or None if the log has none."""
+    """A wind estimate: wind (N, 3) NED m/s and its covariance (N, 3, 3) (m/s)², or None if the log has none;
+    ``flags`` (N,) object array of tuples of strings, what the consistency tests found at each estimate
+    (empty tuples where a message holds none; None for a series made without them)."""
 
     wind: np.ndarray
     covariance: np.ndarray | None = None
+    flags: np.ndarray | None = None
 
 
 @dataclass(eq=False)

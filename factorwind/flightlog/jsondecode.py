@@ -116,7 +116,7 @@ def _decode_general(where: str, topic: Topic, datas: list[bytes], first: int) ->
             raise FlightLogError(f"{where}, sample {first + i}: expected a JSON object, got {_short(message)}")
     known = {f.name for f in topic.fields}
     names = set().union(*messages)
-    for name in names - known - {FRAME_ID}:
+    for name in names - known - set(topic.labels) - {FRAME_ID}:
         i = next(i for i, m in enumerate(messages) if name in m)
         fields = ", ".join(sorted(known))
         raise FlightLogError(f"{where}, sample {first + i}: unknown field {name!r} (fields: {fields})")
@@ -135,7 +135,27 @@ def _decode_general(where: str, topic: Topic, datas: list[bytes], first: int) ->
             what = "required field" if f.required else "field (present in other samples)"
             raise FlightLogError(f"{where}, sample {first + i}: {what} {f.name!r} missing") from None
         arrays[f.name] = _number_rows(where, f.name, values, f.size, first)
+    for name in set(topic.labels) & names:
+        arrays[name] = label_rows(where, name, [m.get(name, []) for m in messages], first)
     return arrays
+
+
+def no_labels(n: int) -> np.ndarray:
+    """(n,) object array of empty tuples: a label field for n messages that hold none."""
+    out = np.empty(n, dtype=object)
+    out[:] = [()] * n
+    return out
+
+
+def label_rows(where: str, name: str, values: list, first: int = 0) -> np.ndarray:
+    """(N,) object array of tuples of strings from N JSON arrays of strings (a label field such as ``flags``)."""
+    out = np.empty(len(values), dtype=object)
+    for i, v in enumerate(values):
+        if not isinstance(v, list | tuple) or not all(type(x) is str for x in v):
+            raise FlightLogError(f"{where}, sample {first + i}: field {name!r}: expected an array of strings, "
+                                 f"got {_short(v)}")
+        out[i] = tuple(v)
+    return out
 
 
 def _number_rows(where: str, name: str, values: list, size: int | None, first: int) -> np.ndarray:

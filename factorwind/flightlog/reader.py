@@ -31,7 +31,7 @@ from mcap.records import Channel
 from factorwind.errors import FlightLogError, FlightLogWarning, VehicleError
 from factorwind.flightlog import protobuf
 from factorwind.flightlog.flight import SERIES_TYPES, Flight, Series
-from factorwind.flightlog.jsondecode import decode_json_topic
+from factorwind.flightlog.jsondecode import decode_json_topic, no_labels
 from factorwind.flightlog.records import CORRUPT, Piece, Scan, open_mcap, scan_records
 from factorwind.flightlog.schema import (
     FORMATS,
@@ -330,7 +330,7 @@ class _TopicReader:
         where, first = self.where, self.count
         known = {f.name for f in self.topic.fields}
         for name in arrays:
-            if name not in known:
+            if name not in known and name not in self.topic.labels:
                 raise FlightLogError(
                     f"{where}, sample {first}: unknown field {name!r} (fields: {', '.join(sorted(known))})"
                 )
@@ -355,6 +355,8 @@ class _TopicReader:
             check_values(where, f.name, values, first)
             shape = (values.shape[1],) if f.size is None else f.shape
             out[f.name] = values.reshape((len(values), *shape))
+        for name in self.topic.labels:  # optional per message: a piece without any holds empty ones
+            out[name] = arrays[name] if name in arrays else no_labels(len(next(iter(out.values()), ())))
         if self.fields is None:
             self.fields = set(out)
         elif set(out) != self.fields:

@@ -76,6 +76,8 @@ class Topic:
     attribute: str
     description: str
     fields: tuple[Field, ...]
+    labels: tuple[str, ...] = ()
+    """Optional per-message fields holding a list of strings (``flags``); a message without one holds none."""
 
     def field(self, name: str) -> Field:
         return next(f for f in self.fields if f.name == name)
@@ -89,8 +91,12 @@ def _covariance(name, unit, description, required=True):
     return Field(name, (3, 3), unit, f"{description}; 9 numbers, row-major", required)
 
 
+FLAGS = "flags"
+"""The wind-estimate topics' optional list of strings: what the consistency tests found at that estimate."""
+
+
 def _wind_estimate(name, attribute, description):
-    # the covariance is optional: the paper's baselines give none
+    # the covariance is optional: the paper's baselines give none; flags only where a test found something
     return Topic(
         name,
         "factorwind.WindEstimate",
@@ -100,6 +106,7 @@ def _wind_estimate(name, attribute, description):
             _vector("wind", "m/s", "wind: the air's velocity at the vehicle, world NED"),
             _covariance("covariance", "(m/s)^2", "covariance of wind, world NED", False),
         ),
+        (FLAGS,),
     )
 
 
@@ -209,6 +216,10 @@ def json_schema(topic: Topic) -> dict:
         else:
             prop["minItems"] = prop["maxItems"] = f.size
         properties[f.name] = prop
+    for name in topic.labels:
+        properties[name] = {"type": "array", "items": {"type": "string"},
+                            "description": "optional: what factorwind's consistency tests found at this estimate "
+                                           "(e.g. \"contact\", \"rotor 3 inconsistent\"); absent: none"}
     properties[FRAME_ID] = {"type": "string", "description": "optional, ignored by factorwind"}
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",

@@ -212,14 +212,16 @@ class FlightWriter:
         """wind (3,): the air's velocity at the vehicle, NED, m/s."""
         self._write_one("/wind/truth", t_ns, wind=wind)
 
-    def write_wind_estimate(self, topic: str, t_ns: int, wind, covariance=None) -> None:
-        """wind (3,) NED m/s and, optionally, covariance (3, 3) (m/s)² on a wind-estimate topic."""
+    def write_wind_estimate(self, topic: str, t_ns: int, wind, covariance=None, flags=None) -> None:
+        """wind (3,) NED m/s and, optionally, covariance (3, 3) (m/s)² and flags (strings) on a wind-estimate topic."""
         if topic not in _WIND_ESTIMATE_TOPICS:
             raise FlightLogError(
                 f"{self.path}: {topic!r} is not a wind-estimate topic "
                 f"(one of {', '.join(_WIND_ESTIMATE_TOPICS)})"
             )
         fields = {"wind": wind} if covariance is None else {"wind": wind, "covariance": covariance}
+        if flags:
+            fields["flags"] = list(flags)
         self._write_one(topic, t_ns, **fields)
 
     def write_collective_thrust(self, t_ns: int, thrust) -> None:
@@ -300,7 +302,7 @@ class FlightWriter:
         first = self._counts.get(topic, 0)
         where = f"{self.path}: topic {topic}"
         t = self._times(where, topic, first, t_ns)
-        known = {f.name for f in spec.fields}
+        known = {f.name for f in spec.fields} | set(spec.labels)
         for name in arrays:
             if name not in known:
                 raise FlightLogError(
@@ -324,7 +326,11 @@ class FlightWriter:
         names = list(rows)
         columns = [_json_rows(r) for r in rows.values()]
         template = "{" + ",".join(f'"{name}":[%s]' for name in names) + "}"
-        return t, [(template % parts).encode() for parts in zip(*columns, strict=True)]
+        datas = [(template % parts).encode() for parts in zip(*columns, strict=True)]
+        for name in spec.labels:
+            if arrays.get(name) is not None:
+                datas = _with_labels(where, first, name, arrays[name], datas)
+        return t, datas
 
     def _times(self, where: str, topic: str, first: int, t_ns) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t_ns))
@@ -390,7 +396,9 @@ def write_flight(path: str | Path, flight, encoding: str | None = None) -> None:
         t_ns = series.t_ns
         if t_ns is None:
             t_ns = t0_ns + np.round(np.asarray(series.t, dtype=np.float64) * 1e9).astype(np.int64)
-        batches.append((topic, t_ns, {f.name: getattr(series, f.name) for f in spec.fields}))
+        fields = {f.name: getattr(series, f.name) for f in spec.fields}
+        fields.update({name: getattr(series, name, None) for name in spec.labels})
+        batches.append((topic, t_ns, fields))
     with FlightWriter(
         path,
         vehicle_toml=getattr(flight, "vehicle_toml", None),
@@ -425,6 +433,21 @@ def _metadata_record(path: Path, metadata: dict | None, fmt: str) -> dict[str, s
                 f"{path}: metadata {key!r}: expected a str, int, float or bool, got {value!r}"
             )
     return record
+
+
+def _with_labels(where: str, first: int, name: str, labels, datas: list[bytes]) -> list[bytes]:
+    """The messages with ``"name":[strings]`` added where a sample has any (a sample without writes no field)."""
+    labels = list(labels)
+    if len(labels) != len(datas):
+        raise FlightLogError(f"{where}, sample {first}: field {name!r}: expected {len(datas)} lists of strings, "
+                             f"got {len(labels)}")
+    out = []
+    for i, (data, row) in enumerate(zip(datas, labels, strict=True)):
+        if isinstance(row, str) or not all(isinstance(x, str) for x in row or ()):
+            raise FlightLogError(f"{where}, sample {first + i}: field {name!r}: expected a list of strings, "
+                                 f"got {row!r}")
+        out.append(data[:-1] + f',"{name}":{json.dumps(list(row), ensure_ascii=False)}}}'.encode() if row else data)
+    return out
 
 
 def _json_rows(a: np.ndarray) -> list[str]:

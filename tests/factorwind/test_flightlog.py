@@ -532,7 +532,7 @@ def test_shipped_schemas_are_valid_and_match_the_topic_table(tmp_path):
         schema = json.loads(shipped.read_text())
         jsonschema.Draft202012Validator.check_schema(schema)
         topic = SCHEMA_NAMES[schema["title"]]
-        assert set(schema["properties"]) == {f.name for f in topic.fields} | {"frame_id"}
+        assert set(schema["properties"]) == {f.name for f in topic.fields} | set(topic.labels) | {"frame_id"}
     assert {p.name for p in SCHEMA_DIR.glob("*.json")} == {f"{n}.json" for n in SCHEMA_NAMES}
 
 

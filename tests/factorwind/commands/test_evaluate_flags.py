@@ -13,3 +13,25 @@ def test_flagged_episodes_per_topic_and_files_without_them():
     assert flag_lines(flags) == ["/wind/estimate: contact from 20.0 to 23.4 s",
                                  "/wind/smoothed: no contact or fault flagged"]
     assert flagged({}) == {} and flagged({"summary": "not json"}) == {}
+
+
+def test_message_flags_make_the_episodes_and_override_the_summary():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from factorwind.commands.evaluate import episodes_of
+    from factorwind.evaluation import message_flag_episodes
+
+    t = np.arange(8) * 0.2
+    flags = [(), ("contact",), ("contact", "rotor 3 current frozen"), (), ("contact",), (), (), ()]
+    episodes = message_flag_episodes(t, flags)
+    assert episodes == [{"flag": "contact", "start": 0.2, "end": 0.4},
+                        {"flag": "rotor 3 current frozen", "start": 0.4, "end": 0.4},
+                        {"flag": "contact", "start": 0.8, "end": 0.8}]
+    none = np.empty(8, dtype=object)
+    none[:] = [()] * 8
+    est = SimpleNamespace(estimates={"/wind/estimate": SimpleNamespace(t=t, flags=np.array(flags, dtype=object)),
+                                     "/wind/smoothed": SimpleNamespace(t=t, flags=none)})
+    summary = {"/wind/estimate": [], "/wind/smoothed": [{"flag": "contact", "start": 1.0, "end": 2.0}]}
+    assert episodes_of(est, summary) == {"/wind/estimate": episodes, "/wind/smoothed": summary["/wind/smoothed"]}

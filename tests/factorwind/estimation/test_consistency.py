@@ -113,6 +113,17 @@ def test_a_push_is_flagged_as_contact_and_does_not_become_wind(pushed):
     assert inside[window].mean() >= 0.9
 
 
+def test_flags_travel_with_each_estimate_into_the_file(pushed, tmp_path):
+    from factorwind.estimation.output import write_estimates
+    from factorwind.flightlog import read_flight
+
+    on = estimate(pushed, method="online", config=config())
+    write_estimates(tmp_path / "est.mcap", [on], pushed)
+    back = read_flight(tmp_path / "est.mcap", required=()).estimates["/wind/estimate"]
+    assert [list(row) for row in back.flags] == on.flags
+    assert any(CONTACT in row for row in back.flags)
+
+
 def test_drag_only_push_is_ambiguous_and_its_sigma_covers_the_error(pushed):
     s = estimate(pushed, method="online", config=config(sources=("drag",)))
     window = (s.t >= PUSH[0]) & (s.t < PUSH[1])
