@@ -157,8 +157,11 @@ def _drag_kernel(wind, bias, s, c, A, b, u, R, vel, r, J, Jp):
 
 def drag_force_factor(wind_key: int, A: np.ndarray, b: np.ndarray, R_bn: np.ndarray, velocity_ned: np.ndarray,
                       quad_coef: np.ndarray, sigmas: np.ndarray, bias_key: int | None = None,
-                      params_key: int | None = None, force_obs: np.ndarray | None = None) -> gtsam.CustomFactor:
+                      params_key: int | None = None, force_obs: np.ndarray | None = None,
+                      contact_key: int | None = None) -> gtsam.CustomFactor:
     """CustomFactor for linear + quadratic drag on W, a force bias and drag parameters; never raises.
+
+    ``contact_key``: a contact force C (body FRD, N, :mod:`factors.contact`) added to the residual.
 
     ``params_key``: a 6-vector [s_x, s_y, s_z, c_x, c_y, c_z] (per-axis scale of
     the linear model, quadratic coefficients N s²/m²) estimated with the wind;
@@ -168,6 +171,7 @@ def drag_force_factor(wind_key: int, A: np.ndarray, b: np.ndarray, R_bn: np.ndar
     velocity_ned, quad_coef = np.asarray(velocity_ned, float), np.asarray(quad_coef, float)
     force_obs = np.zeros(3) if force_obs is None else np.asarray(force_obs, float)
     keys = [wind_key] + ([] if bias_key is None else [bias_key]) + ([] if params_key is None else [params_key])
+    keys += [] if contact_key is None else [contact_key]
     zero, one = np.zeros(3), np.ones(3)
 
     def error(this, values, jacobians):
@@ -180,6 +184,8 @@ def drag_force_factor(wind_key: int, A: np.ndarray, b: np.ndarray, R_bn: np.ndar
                 scale, coef = p[:3], p[3:]
             e, J, Jp = drag_residual_with_parameters(values.atVector(wind_key), bias, scale, coef, A, b, force_obs,
                                                      R_bn, velocity_ned)
+            if contact_key is not None:
+                e = e + values.atVector(contact_key)
             if not math.isfinite(e.sum() + J.sum() + Jp.sum()):
                 raise FloatingPointError
         except Exception:
@@ -192,6 +198,9 @@ def drag_force_factor(wind_key: int, A: np.ndarray, b: np.ndarray, R_bn: np.ndar
                 i += 1
             if params_key is not None:
                 jacobians[i] = Jp
+                i += 1
+            if contact_key is not None:
+                jacobians[i] = np.eye(3)
         return e
 
     return gtsam.CustomFactor(gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, float)), keys, error)

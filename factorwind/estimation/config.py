@@ -180,6 +180,16 @@ class ConsistencySettings:
                               meaning="solves at most, each judged, with its faulty sources excluded or down-weighted")
     frozen_seconds: float = setting(0.5, unit="s", check=_POS,
                                     meaning="a rotor's ESC current or speed repeating one value this long is frozen")
+    contact_state: bool = setting(False, unit="", check=Check("bool"),
+                                  meaning="a contact-force state (body FRD) in the drag factors where a contact is "
+                                  "found, written to /contact (needs enabled)")
+    contact_sigma: float = setting(30.0, unit="N", check=_POS,
+                                   meaning="prior sigma per axis of a contact force where the tests found one")
+    contact_walk: float = setting(10.0, unit="N/sqrt(s)", check=_POS,
+                                  meaning="random walk of the contact force between consecutive contact intervals")
+    contact_prior: float = setting(1e-3, unit="1", check=Check("fraction"),
+                                   meaning="prior probability that a contact acts in an interval (for /contact "
+                                   "probability)")
 
 
 GROUPS = {"wind": WindProcess, "power": PowerSettings, "drag": DragSettings, "calibration": CalibrationSettings,

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Protocol
 import gtsam
 import numpy as np
 
+from factors.contact import linear_drag_contact_factor
 from factors.drag_factor import drag_force_factor, linear_factor, linear_factor_with_bias, px4_drag_factor
 from factorwind.estimation.inputs import DragInputs
 
@@ -30,6 +31,7 @@ class DragKeys:
     wind: int
     bias: int | None = None
     parameters: int | None = None
+    contact: int | None = None  # a contact force (body FRD, N) in the residual; force models only
 
 
 class DragModel(Protocol):
@@ -55,7 +57,9 @@ class LinearDrag:
         if np.any(quad > 0) or keys.parameters is not None:
             return drag_force_factor(keys.wind, drag.A[k], drag.b[k], drag.R_bn[k], drag.velocity[k], quad,
                                      drag.sigma[k], bias_key=keys.bias, params_key=keys.parameters,
-                                     force_obs=None if drag.force is None else drag.force[k])
+                                     force_obs=None if drag.force is None else drag.force[k], contact_key=keys.contact)
+        if keys.contact is not None:
+            return linear_drag_contact_factor(keys.wind, keys.contact, drag.A[k], drag.b[k], drag.sigma[k], keys.bias)
         if keys.bias is not None:
             return linear_factor_with_bias(keys.wind, keys.bias, drag.A[k], drag.b[k], drag.sigma[k])
         return linear_factor(keys.wind, drag.A[k], drag.b[k], drag.sigma[k])

@@ -18,12 +18,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from factors import calibration_process as cp
+from factors.contact import contact_prior, contact_walk
 from factors.power_factor import FactorHealth, OperatingPoint, freeze_states, power_factor
 from factors.wind_process import gauss_markov_factor, random_walk_factor, robust_random_walk_factors, wind_prior
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.drag_models import DRAG_MODELS, DragKeys
 from factorwind.estimation.inputs import GraphInputs
-from factorwind.estimation.symbols import DRAG_PARAMETERS, FORCE_BIAS, POWER_GAIN, WIND, chain_of
+from factorwind.estimation.symbols import CONTACT, DRAG_PARAMETERS, FORCE_BIAS, POWER_GAIN, WIND, chain_of
 
 if TYPE_CHECKING:
     import gtsam
@@ -65,12 +66,15 @@ class GraphBuilder:
     ``k0``: the global index of the inputs' first state and ``t0`` (s) the time of global state 0
     (a streaming estimator builds one interval at a time); ``chains``: which calibration chains are
     on (default: what the config asks and these inputs carry); ``health`` counts failed factor
-    evaluations.
+    evaluations; ``contact`` (K,) bool: the intervals that hold a contact force C(k) (body FRD, N) in
+    their drag factor (:mod:`factors.contact`; force drag models only), None for none.
     """
 
     def __init__(self, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle, *, k0: int = 0,
-                 t0: float | None = None, chains: Chains | None = None, health: FactorHealth | None = None) -> None:
+                 t0: float | None = None, chains: Chains | None = None, health: FactorHealth | None = None,
+                 contact: np.ndarray | None = None) -> None:
         self.inputs, self.cfg, self.vehicle, self.k0 = inputs, cfg, vehicle, k0
+        self.contact = contact if contact is not None and DRAG_MODELS[cfg.drag.model].force_model else None
         self.chains = chains or Chains.for_config(cfg, has_power=inputs.has_power, has_drag=inputs.drag is not None)
         self.health = health or FactorHealth()
         self.n = vehicle.n_rotors
@@ -146,8 +150,25 @@ class GraphBuilder:
             return None
         j = int(self.epoch[k])
         keys = DragKeys(self.key(k), FORCE_BIAS.key(j) if self.chains.force_bias else None,
-                        DRAG_PARAMETERS.key(j) if self.chains.drag_parameters else None)
+                        DRAG_PARAMETERS.key(j) if self.chains.drag_parameters else None,
+                        CONTACT.key(self.k0 + k) if self.has_contact(k) else None)
         return self.drag_model.factor(d, k, keys, self.vehicle)
+
+    def has_contact(self, k: int) -> bool:
+        """Whether local state k holds a contact force (its interval has drag data and was found in contact)."""
+        d = self.inputs.drag
+        return self.contact is not None and bool(self.contact[k]) and d is not None and bool(d.ok[k])
+
+    def contact_factors(self, k: int) -> list:
+        """The contact force's prior and, after a contact interval, its walk (none without a contact at k)."""
+        if not self.has_contact(k):
+            return []
+        c = self.cfg.consistency
+        out: list = [contact_prior(CONTACT.key(self.k0 + k), c.contact_sigma)]
+        if k > 0 and self.has_contact(k - 1):
+            out.append(contact_walk(CONTACT.key(self.k0 + k - 1), CONTACT.key(self.k0 + k), c.contact_walk,
+                                    self.inputs.dt))
+        return out
 
     def process_factors(self, k: int) -> list:
         """The wind process between local states k − 1 and k."""
@@ -183,4 +204,7 @@ class GraphBuilder:
         drag = self.drag_factor(k)
         if drag is not None:
             factors.append(drag)
+        if self.has_contact(k):
+            factors += self.contact_factors(k)
+            keys.append(CONTACT.key(self.k0 + k))
         return StateFactors(factors, keys, power, operating)

@@ -68,10 +68,14 @@ class Verdict:
     drag_scale: np.ndarray
     episodes: list[Episode] = field(default_factory=list)
 
-    def asks_more(self, applied: Verdict | None) -> bool:
-        """Whether this verdict excludes power samples ``applied`` does not, or down-weights drag again."""
+    def asks_more(self, applied: Verdict | None, contact_state: bool = False) -> bool:
+        """Whether this verdict excludes power samples ``applied`` does not, or down-weights drag again (with
+        ``contact_state``: takes an interval for a contact that ``applied`` did not)."""
         new = self.excluded if applied is None else self.excluded & ~applied.excluded
-        return bool(new.any() or np.any(self.drag_scale > 1.0))
+        contact = self.drag_scale > 1.0
+        if contact_state and applied is not None:
+            contact &= ~(applied.drag_scale > 1.0)
+        return bool(new.any() or contact.any())
 
     def merged(self, later: Verdict) -> Verdict:
         """What to apply after ``later``'s solve: both verdicts' exclusions, each drag σ scaled by both."""
@@ -107,11 +111,12 @@ def frozen_rotors(flight: Flight, inputs: GraphInputs, seconds: float, causal: b
     return out
 
 
-def reweighted(inputs: GraphInputs, verdict: Verdict) -> GraphInputs:
-    """A copy of ``inputs`` without the excluded rotors' power samples and with the drag σ scaled per interval."""
+def reweighted(inputs: GraphInputs, verdict: Verdict, scale_drag: bool = True) -> GraphInputs:
+    """A copy of ``inputs`` without the excluded rotors' power samples and with the drag σ scaled per interval
+    (not with ``scale_drag`` False: a contact-force state takes the contact instead, :mod:`.contact`)."""
     out = without_rotors(inputs, verdict.excluded)
     d = inputs.drag
-    if d is not None and np.any(verdict.drag_scale > 1.0):
+    if scale_drag and d is not None and np.any(verdict.drag_scale > 1.0):
         s = verdict.drag_scale
         out = replace(out, drag=replace(d, sigma=d.sigma * s[:, None], accel_sigma=d.accel_sigma * s[:, None]))
     return out

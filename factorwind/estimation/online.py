@@ -19,7 +19,7 @@ import numpy as np
 from factorwind.estimation.calibration_report import CalibrationState, calibration_states
 from factorwind.estimation.config import SolverSettings
 from factorwind.estimation.graph import GraphBuilder
-from factorwind.estimation.symbols import CALIBRATION_CHAINS, WIND, Chain, chain_of
+from factorwind.estimation.symbols import CALIBRATION_CHAINS, CONTACT, WIND, Chain, chain_of
 
 
 class Progress(Protocol):
@@ -75,6 +75,8 @@ class OnlineResult:
     calibration_track: dict[int, np.ndarray]
     # per state, the current epoch's calibration variables as estimated at that state's update (causal)
     calibration_now: list[dict[int, np.ndarray]] = field(default_factory=list)
+    # local state → (contact force (3,) body FRD N, its covariance (3,3) N²) at that state's update
+    contact: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 def run_online(builder: GraphBuilder, progress: Progress | None = None,
@@ -99,6 +101,9 @@ def run_online(builder: GraphBuilder, progress: Progress | None = None,
         out.now[k] = latest[WIND]
         if "now" in want:
             out.now_cov[k] = smoother.marginalCovariance(WIND.key(k))
+        if builder.has_contact(k):
+            key = CONTACT.key(builder.k0 + k)
+            out.contact[k] = (est.atVector(key), smoother.marginalCovariance(key))
         j = k - lag_steps
         if "lagged" in want and j >= 0 and est.exists(WIND.key(j)):
             out.lagged[j] = est.atVector(WIND.key(j))

@@ -16,6 +16,9 @@ from factorwind.errors import FactorwindError
 from factorwind.evaluation import IDENTITY_KEYS
 from factorwind.flightlog import FlightWriter
 
+CONTACT_TOPIC = {"/wind/estimate": "/contact", "/wind/smoothed": "/contact/smoothed"}
+"""The contact-force topic written beside each graph method's wind topic (``consistency.contact_state``)."""
+
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
@@ -53,12 +56,16 @@ def write_estimates(path: str | Path, series_list: Sequence[WindSeries], flight:
             if has_cov:
                 keep &= np.all(np.isfinite(cov), axis=1)
             t_ns = t0 + np.round(s.t[keep] * 1e9).astype(np.int64)
-            fields = {"wind": wind[keep]}
+            fields: dict[str, object] = {"wind": wind[keep]}
             if has_cov:
                 fields["covariance"] = cov[keep]
             if s.flags is not None:  # documented: a message carries "flags" only where a test found something
                 fields["flags"] = [f for f, k in zip(s.flags, keep, strict=True) if k]
             w.write_topic(s.topic, t_ns, **fields)
+            if s.contact is not None:
+                c = s.contact
+                w.write_topic(CONTACT_TOPIC[s.topic], t0 + np.round(c.t * 1e9).astype(np.int64), force=c.force,
+                              covariance=c.covariance, probability=c.probability)
 
 
 def write_csv(path: str | Path, series_list: Sequence[WindSeries]) -> None:

@@ -25,6 +25,7 @@ from factorwind.estimation.calibration_bounds import (
     undetermined_covariance,
 )
 from factorwind.estimation.config import EstimatorConfig
+from factorwind.estimation.contact import contact_episodes, contact_mask, contact_series, with_contact
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.measurements import build_inputs
@@ -96,7 +97,8 @@ def _progress(method: str, inputs: GraphInputs, show: bool):
 
 
 def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: GraphSummary):
-    """(wind, covariance, update seconds or None, calibration states, calibration variables) of ``method``."""
+    """(wind, covariance, update seconds or None, calibration states, calibration variables, contact forces
+    (state → (force, covariance))) of ``method``."""
     inputs = builder.inputs
     if method == "smooth":
         passed = smooth_in_passes(flight, vehicle, cfg, calibration, builder, bar)
@@ -104,15 +106,15 @@ def _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary: Gra
         if passed.gain_pass is not None:
             summary.gain_pass = GainPass(*passed.gain_pass)
         s = passed.result
-        return s.wind, s.covariance, None, s.calibration, s.track
+        return s.wind, s.covariance, None, s.calibration, s.track, s.contact
     r = run_online(builder, bar, ("now",) if method == "online" else ("lagged",))
     if method == "online":
         # stamped at the time the state stands for (its interval's middle, like PX4's timestamp_sample);
         # it exists `latency_seconds` later
         summary.latency_seconds = 0.5 * inputs.dt + inputs.power_delay
         # judged at what each update knew, so that no flag depends on later data
-        return r.now, r.now_cov, r.update_seconds, r.calibration, r.calibration_now
-    return r.lagged, r.lagged_cov, r.update_seconds, r.calibration, r.calibration_track
+        return r.now, r.now_cov, r.update_seconds, r.calibration, r.calibration_now, r.contact
+    return r.lagged, r.lagged_cov, r.update_seconds, r.calibration, r.calibration_track, r.contact
 
 
 def _reweighting_passes(method, flight, vehicle, cfg, calibration, builder, summary: GraphSummary, solved, frozen):
@@ -123,12 +125,12 @@ def _reweighting_passes(method, flight, vehicle, cfg, calibration, builder, summ
     verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
     applied = None
     for _ in range(cfg.consistency.max_passes - 1):
-        if not verdict.asks_more(applied):
+        if not verdict.asks_more(applied, cfg.consistency.contact_state):
             break
         applied = verdict if applied is None else applied.merged(verdict)
-        builder = GraphBuilder(reweighted(inputs, applied), cfg, vehicle)
+        builder = _judged_builder(inputs, applied, cfg, vehicle)
         solved = _solve(method, flight, vehicle, cfg, calibration, builder, None, summary)
-        verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen, applied)
+        verdict = judge(builder, solved[0], with_contact(solved[4], solved[5], builder), cfg, causal, frozen, applied)
     return applied, solved, builder, verdict
 
 
@@ -143,7 +145,7 @@ def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, s
     verdict against the unweighted inputs.
     """
     if not cfg.consistency.enabled:
-        return _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary), builder, None
+        return (*_solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)[:5], None), builder, None
     causal, first_builder = method != "smooth", builder
     frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, causal)
     if causal:
@@ -164,9 +166,9 @@ def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, s
                 _solve("online", flight, vehicle, cfg, calibration, online, None, scratch),
                 frozen_rotors(flight, online.inputs, cfg.consistency.frozen_seconds, True))
         if applied is not None:
-            builder = GraphBuilder(reweighted(builder.inputs, applied), cfg, vehicle)
+            builder = _judged_builder(builder.inputs, applied, cfg, vehicle)
             solved = _solve(method, flight, vehicle, cfg, calibration, builder, None, summary)
-            verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
+            verdict = judge(builder, solved[0], with_contact(solved[4], solved[5], builder), cfg, causal, frozen)
     flags = verdict.flags
     if applied is not None:  # the final solution's rotor flags against the unweighted inputs, and the contacts taken
         final = judge(first_builder, solved[0], solved[4], cfg, causal, frozen).flags
@@ -176,7 +178,18 @@ def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, s
     summary.flag_episodes = [FlagEpisode(e.flag, e.start, e.end) for e in episodes(flags, first_builder.inputs)]
     wind, cov, *rest = solved
     cov = cover_both(cov * verdict.scale[:, None, None], flags, first_wind, wind)
+    if cfg.consistency.contact_state:  # the /contact series in place of the graph's contact forces
+        rest[-1] = contact_series(first_builder, wind, cov, rest[-2], rest[-1], cfg)
+        summary.contact_episodes = contact_episodes(rest[-1], first_builder.inputs.dt)
+    else:
+        rest[-1] = None
     return (wind, cov, *rest), builder, flags
+
+
+def _judged_builder(inputs: GraphInputs, applied, cfg: EstimatorConfig, vehicle) -> GraphBuilder:
+    """The graph after a verdict: faulty rotors excluded, contacts down-weighted or held as a contact force."""
+    contact = contact_mask(applied, cfg)
+    return GraphBuilder(reweighted(inputs, applied, scale_drag=contact is None), cfg, vehicle, contact=contact)
 
 
 def _power_samples(inputs: GraphInputs) -> int:
@@ -201,7 +214,7 @@ def _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar, summa
     the covariance: (wind, covariance, update seconds or None, builder, notes, flags per interval or None)."""
     builder = GraphBuilder(inputs, cfg, vehicle)
     solved, builder, flags = _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
-    wind, cov, timings, summary.calibration, _ = solved
+    wind, cov, timings, summary.calibration, _, contact = solved
     notes = []
     reasons = refused_drag(summary.calibration, vehicle)
     if reasons:
@@ -209,7 +222,7 @@ def _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar, summa
             summary.calibration
         builder = GraphBuilder(inputs, held, vehicle)
         solved, builder, flags = _consistent_solve(method, flight, vehicle, held, calibration, builder, bar, summary)
-        wind, cov, timings, summary.calibration, _ = solved
+        wind, cov, timings, summary.calibration, _, contact = solved
         cov = cov + held_drag_covariance(wind, inputs, vehicle, refused)
         notes.append(hold_note(reasons))
     # the smoother's states are the whole flight's; online, each estimate's marginal holds the states'
@@ -220,7 +233,7 @@ def _solve_bounded(method, flight, vehicle, cfg, calibration, inputs, bar, summa
         cov = cov + extra
         notes.append(f"self-calibration: {', '.join(names)} not determined by the data (σ above half the prior "
                      "σ): the prior σ is included in the wind's")
-    return wind, cov, timings, builder, notes, flags
+    return wind, cov, timings, builder, notes, flags, contact
 
 
 def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig | None = None,
@@ -248,8 +261,8 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
     bar = _progress(method, inputs, progress)
     try:
         tic = time.perf_counter()
-        wind, cov, timings, builder, notes, flags = _solve_bounded(method, flight, vehicle, cfg, calibration, inputs,
-                                                                   bar, summary)
+        wind, cov, timings, builder, notes, flags, contact = _solve_bounded(method, flight, vehicle, cfg, calibration,
+                                                                            inputs, bar, summary)
         summary.solve_seconds = time.perf_counter() - tic
         cov, summary.considered, summary.model = all_considers(
             wind, cov, inputs, cfg, vehicle, calibrated=calibration is not None,
@@ -265,4 +278,4 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
     summary.learned_walk = learned
     if not np.all(np.isfinite(wind)):
         raise EstimationError("the estimate contains non-finite values; the data do not determine the wind")
-    return WindSeries(method, inputs.t_mid, wind, cov, summary, update_seconds=timings, flags=flags)
+    return WindSeries(method, inputs.t_mid, wind, cov, summary, update_seconds=timings, flags=flags, contact=contact)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from factorwind.estimation.contact import ContactSeries
 from factorwind.estimation.summary import RunSummary
 
 TOPIC = {"online": "/wind/estimate", "fixed-lag": "/wind/smoothed", "smooth": "/wind/smoothed"}
@@ -25,6 +26,7 @@ class WindSeries:
     summary: RunSummary
     update_seconds: np.ndarray | None = None
     flags: list[list[str]] | None = None
+    contact: ContactSeries | None = None  # /contact: with consistency.contact_state, else None
 
     @property
     def topic(self) -> str:

@@ -9,7 +9,7 @@ start and again at each solution until they no longer change.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import gtsam
@@ -20,7 +20,7 @@ from factorwind.estimation.calibration_report import CalibrationState, calibrati
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.measurements import build_inputs
 from factorwind.estimation.online import Progress, run_online
-from factorwind.estimation.symbols import POWER_GAIN, WIND, chain_of
+from factorwind.estimation.symbols import CONTACT, POWER_GAIN, WIND, chain_of
 
 if TYPE_CHECKING:
     from factorwind.calibration.model import Calibration
@@ -40,6 +40,8 @@ class SmoothResult:
     iterations: int
     calibration: dict[str, CalibrationState]
     track: dict[int, np.ndarray]
+    # state → (contact force (3,) body FRD N, its covariance (3,3) N²) where the graph held one
+    contact: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, max_iterations: int, tol: float,
@@ -147,8 +149,10 @@ def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict |
     cov = np.array([marginals.marginalCovariance(WIND.key(k)) for k in range(K)])
     calib = calibration_states(builder.chains, builder.cfg, builder.vehicle, values.atVector,
                                marginals.marginalCovariance, int(builder.epoch[-1]))
-    track = {key: values.atVector(key) for key in values.keys() if chain_of(key) is not WIND}
-    return SmoothResult(wind, cov, iterations, calib, track)
+    track = {key: values.atVector(key) for key in values.keys() if chain_of(key) not in (WIND, CONTACT)}
+    contact = {k: (values.atVector(CONTACT.key(k)), marginals.marginalCovariance(CONTACT.key(k)))
+               for k in range(K) if builder.has_contact(k)}
+    return SmoothResult(wind, cov, iterations, calib, track, contact)
 
 
 @dataclass

@@ -80,6 +80,16 @@ class FlagEpisode:
 
 
 @dataclass
+class ContactEpisode:
+    """A run of intervals where a contact probably acted (``/contact``): ``start``, ``end`` (s since the flight's
+    start) and the ``mean_force`` (3,) body FRD N the graph estimated over them."""
+
+    start: float
+    end: float
+    mean_force: list[float]
+
+
+@dataclass
 class GraphSummary(RunSummary):
     """The factor graph's summary: ``sources``; the online ``latency_seconds`` (s from an estimate's stamp
     to the data it needs) or the smoother's ``iterations``; sample counts; failed factor evaluations; the
@@ -102,6 +112,7 @@ class GraphSummary(RunSummary):
     notes: list[str] = field(default_factory=list)
     flag_episodes: list[FlagEpisode] = field(default_factory=list)
     excluded_power_samples: int = 0
+    contact_episodes: list[ContactEpisode] = field(default_factory=list)
 
 
 def drag_counts(counts: InputCounts) -> DragCounts | None:
@@ -143,6 +154,9 @@ def report_lines(s: RunSummary) -> list[str]:
         lines.append(f"  {s.learned_walk.describe()}")
     for e in s.flag_episodes:
         lines.append(f"  flagged: {e.flag} from {e.start:.1f} to {e.end:.1f} s")
+    for ep in s.contact_episodes:
+        lines.append(f"  contact from {ep.start:.1f} to {ep.end:.1f} s, mean force "
+                     f"{' / '.join(f'{x:.1f}' for x in ep.mean_force)} N (body x / y / z)")
     if s.excluded_power_samples:
         lines.append(f"  {s.excluded_power_samples} rotor-power samples of faulty rotors excluded")
     for note in s.notes:

@@ -31,8 +31,9 @@ WIND = Chain("w", "wind", "m/s, NED")
 FORCE_BIAS = Chain("b", "force bias", "N, body FRD")
 DRAG_PARAMETERS = Chain("g", "drag scale / quadratic drag", "1 per body axis, then N s^2/m^2 per body axis")
 POWER_GAIN = Chain("s", "power gains", "1 per rotor")
+CONTACT = Chain("c", "contact force", "N, body FRD")  # per wind-state interval, only where a contact was found
 
-CHAINS = (WIND, FORCE_BIAS, DRAG_PARAMETERS, POWER_GAIN)
+CHAINS = (WIND, FORCE_BIAS, DRAG_PARAMETERS, POWER_GAIN, CONTACT)
 CALIBRATION_CHAINS = (FORCE_BIAS, DRAG_PARAMETERS, POWER_GAIN)
 _BY_CHAR = {c.char: c for c in CHAINS}
 

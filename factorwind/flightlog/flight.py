@@ -100,6 +100,15 @@ class WindEstimate(Series):
 
 
 @dataclass(eq=False)
+class Contact(Series):
+    """``/contact``: force (N, 3) body FRD N, its covariance (N, 3, 3) N², probability (N,) 0–1 that a contact acts."""
+
+    force: np.ndarray
+    covariance: np.ndarray
+    probability: np.ndarray
+
+
+@dataclass(eq=False)
 class CollectiveThrust(Series):
     """``/collective_thrust``: thrust (N, 3), the sum of the rotors' thrust forces, body FRD, N."""
 
@@ -114,6 +123,7 @@ SERIES_TYPES: dict[str, type[Series]] = {
     "factorwind.Wind": Wind,
     "factorwind.WindEstimate": WindEstimate,
     "factorwind.CollectiveThrust": CollectiveThrust,
+    "factorwind.Contact": Contact,
 }
 """Schema name -> the series class that holds its samples."""
 
@@ -141,6 +151,7 @@ class Flight:
     wind_truth: Wind | None = None
     collective_thrust: CollectiveThrust | None = None
     estimates: dict[str, WindEstimate] = field(default_factory=dict)
+    contacts: dict[str, Contact] = field(default_factory=dict)
     span: tuple[float, float] | None = None
 
     @cached_property

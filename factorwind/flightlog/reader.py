@@ -254,8 +254,9 @@ class _Log:
 
 
 def _attach(flight: Flight, topic: Topic, series: Series) -> None:
-    if topic.attribute == "estimates":
-        flight.estimates[topic.name] = series
+    holder = getattr(flight, topic.attribute)
+    if isinstance(holder, dict):  # estimates, contacts: keyed by topic
+        holder[topic.name] = series
     else:
         setattr(flight, topic.attribute, series)
 

@@ -110,6 +110,20 @@ def _wind_estimate(name, attribute, description):
     )
 
 
+def _contact(name, description):
+    return Topic(
+        name,
+        "factorwind.Contact",
+        "contacts",
+        description,
+        (
+            _vector("force", "N", "contact force at the centre of gravity, body FRD (0 where none was held)"),
+            _covariance("covariance", "N^2", "covariance of force, body FRD (zeros where none was held)"),
+            Field("probability", (), "1", "probability that a contact acts, 0 to 1 (one number)"),
+        ),
+    )
+
+
 BASELINE_METHODS = ("drag-linear", "drag-rbf", "power-nls", "combined", "combined-rbf", "px4-ekf")
 """The paper's methods (and PX4's) that ``factorwind estimate`` can also run; topic ``/wind/baseline/<name>``."""
 
@@ -188,6 +202,9 @@ TOPICS: dict[str, Topic] = {
                            "baselines write a vertical of 0; those without a covariance omit it).")
             for m in BASELINE_METHODS
         ),
+        _contact("/contact", "factorwind's online contact force on the airframe (a push, a tether, a collision), "
+                 "per wind estimate."),
+        _contact("/contact/smoothed", "factorwind's smoothed contact force on the airframe, per wind estimate."),
         Topic(
             "/collective_thrust",
             "factorwind.CollectiveThrust",

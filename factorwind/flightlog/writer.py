@@ -224,6 +224,12 @@ class FlightWriter:
             fields["flags"] = list(flags)
         self._write_one(topic, t_ns, **fields)
 
+    def write_contact(self, topic: str, t_ns: int, force, covariance, probability) -> None:
+        """On ``/contact`` or ``/contact/smoothed``: force (3,) body FRD N, covariance (3, 3) N², probability 0–1."""
+        if TOPICS.get(topic) is None or TOPICS[topic].schema_name != "factorwind.Contact":
+            raise FlightLogError(f"{self.path}: {topic!r} is not a contact topic (/contact or /contact/smoothed)")
+        self._write_one(topic, t_ns, force=force, covariance=covariance, probability=probability)
+
     def write_collective_thrust(self, t_ns: int, thrust) -> None:
         """thrust (3,): sum of the rotors' thrust forces, body FRD, N."""
         self._write_one("/collective_thrust", t_ns, thrust=thrust)

@@ -83,6 +83,11 @@ def _all_topics(seed=0, n=40, rotors=4):
         "/wind/truth": (_times(rng, n, 10_000_000), {"wind": _values(rng, n, 3)}),
         "/collective_thrust": (_times(rng, n, 5_000_000), {"thrust": _values(rng, n, 3)}),
         **{
+            topic: (_times(rng, n, 20_000_000), {"force": _values(rng, n, 3), "covariance": _values(rng, n, 3, 3),
+                                                 "probability": rng.uniform(size=n)})
+            for topic in ("/contact", "/contact/smoothed")
+        },
+        **{
             topic: (
                 _times(rng, n, 20_000_000),
                 {"wind": _values(rng, n, 3), "covariance": _values(rng, n, 3, 3)},
@@ -172,6 +177,8 @@ def test_per_sample_writing_gives_the_same_file_as_batched(tmp_path):
                 sample = {name: value[i] for name, value in fields.items()}
                 if topic in writers:
                     getattr(w, writers[topic])(int(t), **sample)
+                elif topic.startswith("/contact"):
+                    w.write_contact(topic, int(t), **sample)
                 else:
                     w.write_wind_estimate(topic, int(t), **sample)
     assert single.read_bytes() == batched.read_bytes()

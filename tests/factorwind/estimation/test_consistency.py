@@ -150,3 +150,45 @@ def test_a_stuck_current_is_flagged_by_rotor_and_its_samples_excluded(clean):
     keep = s.t > 2.0
     rmse = np.sqrt(np.mean(_error(s)[keep, 2] ** 2))
     assert rmse <= 1.2 * np.sqrt(np.mean(_error(base)[keep, 2] ** 2)) + 0.01
+
+
+def test_the_contact_state_measures_the_push_and_keeps_it_out_of_the_wind(pushed):
+    down = estimate(pushed, method="online", config=config())
+    s = estimate(pushed, method="online", config=config(**{"consistency.contact_state": True}))
+    c = s.contact
+    assert down.contact is None and c is not None and c.force.shape == (len(s.t), 3)
+    window = (c.t >= PUSH[0]) & (c.t < PUSH[1])
+    sigma = np.sqrt(np.einsum("kii->ki", c.covariance))
+    mean = c.force[window].mean(axis=0)
+    assert abs(mean[0] - PUSH_FORCE[0]) < 0.2 * PUSH_FORCE[0]
+    held = window & (sigma[:, 0] > 0)  # the state comes one interval after the push's start here
+    assert c.t[held][0] - PUSH[0] <= 0.3 + 1e-9 and held.sum() >= window.sum() - 1
+    assert np.all(np.abs(c.force[held] - PUSH_FORCE) < 2 * sigma[held])
+    assert c.t[c.probability > 0.5][0] - PUSH[0] <= 0.3
+    outside = (c.t < PUSH[0] - 0.5) | (c.t > PUSH[1] + 1.0)
+    assert c.probability[outside].max() < 0.5 and np.all(c.covariance[outside & (c.t > PUSH[1] + 2.0)] == 0)
+    [episode] = s.summary.contact_episodes
+    assert abs(episode.start - PUSH[0]) <= 0.3 and abs(episode.end - PUSH[1]) <= 0.5
+    assert abs(episode.mean_force[0] - PUSH_FORCE[0]) < 0.2 * PUSH_FORCE[0]
+    window = (s.t >= PUSH[0]) & (s.t < PUSH[1])
+    assert _error(s)[window][:, :2].max() <= _error(down)[window][:, :2].max() + 0.1
+
+
+def test_the_contact_state_changes_nothing_on_a_clean_flight(clean):
+    plain = estimate(clean, method="online", config=config())
+    s = estimate(clean, method="online", config=config(**{"consistency.contact_state": True}))
+    np.testing.assert_array_equal(s.wind, plain.wind)
+    assert s.summary.contact_episodes == [] and s.contact.probability.max() < 0.5
+    assert np.all(s.contact.covariance == 0)
+
+
+def test_contact_series_is_written_and_read_back(pushed, tmp_path):
+    from factorwind.estimation.output import write_estimates
+    from factorwind.flightlog import read_flight
+
+    s = estimate(pushed, method="online", config=config(**{"consistency.contact_state": True}))
+    write_estimates(tmp_path / "est.mcap", [s], pushed)
+    back = read_flight(tmp_path / "est.mcap", required=()).contacts["/contact"]
+    np.testing.assert_allclose(back.force, s.contact.force)
+    np.testing.assert_allclose(back.probability, s.contact.probability)
+    np.testing.assert_allclose(back.covariance, s.contact.covariance)
