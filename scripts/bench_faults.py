@@ -3,6 +3,7 @@
     python scripts/bench_faults.py                          # judge seeds 3 and 5, online and smooth
     python scripts/bench_faults.py --seeds 3 --methods online
     python scripts/bench_faults.py --clean-seeds 2-22       # the false-flag check on all validation seeds
+    python scripts/bench_faults.py --contact-state          # with the contact-force state (/contact) on
 
 Calibrates as the demo does (``paper-training`` seed 7, 180 s), then per seed flies the ``contact``
 scenario (a 15 N push for 3 s, a 5 N tether for 20 s, a 50 N collision for 50 ms, rotor 2's
@@ -13,7 +14,11 @@ and vertical), when the first flag came after the fault's start (s), the 2σ cov
 window; for the stuck ESC the vertical RMSE over the window against the twin's.  Then drag only:
 the push window's 2σ coverage and its flag.  Then false flags: on the twin, on ``steps`` and on
 ``paper-validation`` flights (``--clean-seeds``, default 2-4), and the real-time factor with the
-tests on and off.  Seed 11 was used to choose the settings; do not judge on it.
+tests on and off.  With ``--contact-state`` (``consistency.contact_state``) every contact row also gives
+/contact's mean force over the fault (body FRD N), its mean σ, the fraction of its intervals whose force
+is within 2σ of the true one, and when its probability first exceeded 0.5 after the fault's start; and a
+push of 15 N for 3 s in forward flight (``calibration-legs``, where the ground speed stays at 3–5 m/s for
+3 s) against its twin.  Seed 11 was used to choose the settings; do not judge on it.
 """
 
 from __future__ import annotations
@@ -62,6 +67,45 @@ def errors(s, flight):
     return s.wind - truth
 
 
+def contact_figures(s, f):
+    """/contact over fault ``f``: mean force, mean σ, coverage of the true mean force, first probable (s)."""
+    c = s.contact
+    if c is None:
+        return ""
+    win = (c.t >= f["start"]) & (c.t < max(f["end"], f["start"] + 0.2))
+    truth = np.asarray(f["mean_force_body"])
+    if f["kind"] == "collision":  # the interval holding the impulse: its mean force
+        truth = np.asarray(f["impulse"]) / (c.t[1] - c.t[0])
+    sig = np.sqrt(np.einsum("kii->ki", c.covariance))
+    held = win & (sig[:, 0] > 0)
+    inside = np.mean(np.all(np.abs(c.force[held] - truth) < 2 * sig[held], axis=1)) if held.any() else float("nan")
+    probable = c.t[(c.probability > 0.5) & (c.t >= f["start"] - 1.0) & (c.t <= f["end"] + 1.0)]
+    first = f"{probable[0] - f['start']:+.2f} s" if len(probable) else "never"
+    force = np.round(c.force[held].mean(axis=0), 1).tolist() if held.any() else None
+    sigma = np.round(sig[held].mean(axis=0), 2).tolist() if held.any() else None
+    return f"; /contact force {force} N (true {np.round(truth, 1).tolist()}), σ {sigma}, 2σ coverage {inside:.2f}, " \
+           f"probable {first}"
+
+
+def forward_push(cal, method, seed, contact_state):
+    """A 15 N body-x push for 3 s on a 3 m/s leg (calibration-legs: ground speed 2.8-5 m/s for 3 s), against its
+    twin."""
+    from factorwind.sim import simulate
+    from factorwind.sim.faults import Push
+
+    twin = simulate("calibration-legs", seed=seed, duration=120.0, faults=()).flight()
+    speed = np.linalg.norm(twin.pose.velocity[:, :2], axis=1)
+    fast = (speed >= 2.8) & (speed <= 5.0)  # the legs' 3 m/s, as flown (2.9-3.2 m/s)
+    dt = np.median(np.diff(twin.pose.t))
+    steady = np.convolve(fast.astype(float), np.ones(int(round(3.0 / dt))), "valid") >= int(round(3.0 / dt))
+    start = float(twin.pose.t[np.flatnonzero(steady & (twin.pose.t[:len(steady)] > 10.0))[0]])
+    flight = simulate("calibration-legs", seed=seed, duration=120.0,
+                      faults=(Push(start=start, duration=3.0, force=(15.0, 0.0, 0.0)),)).flight()
+    extra = {"consistency.contact_state": contact_state}
+    s, s0 = run(flight, cal, method, **extra)[0], run(twin, cal, method, **extra)[0]
+    return fault_rows(s, s0, flight, twin)
+
+
 def fault_rows(s, twin_s, flight, twin):
     e, e0 = np.abs(errors(s, flight)), np.abs(errors(twin_s, twin))
     rows = []
@@ -78,11 +122,13 @@ def fault_rows(s, twin_s, flight, twin):
         if f["kind"] == "stuck-esc":
             rmse = np.sqrt(np.mean(e[win, 2] ** 2)) / np.sqrt(np.mean(e0[win, 2] ** 2))
             row += f"; vertical RMSE {rmse:.2f}x the twin's"
+        elif f["kind"] in ("push", "tether", "collision"):
+            row += contact_figures(s, f)
         rows.append(row)
     return rows
 
 
-def false_flags(cal, methods, clean_seeds, contact_seeds):
+def false_flags(cal, methods, clean_seeds, contact_seeds, contact_state=False):
     from factorwind.sim import simulate
 
     flights = [(f"contact twin seed {s}", simulate("contact", seed=s, faults=()).flight()) for s in contact_seeds]
@@ -90,11 +136,12 @@ def false_flags(cal, methods, clean_seeds, contact_seeds):
     flights += [(f"paper-validation seed {s}", simulate("paper-validation", seed=s).flight()) for s in clean_seeds]
     for name, flight in flights:
         for method in methods:
-            on, t_on = run(flight, cal, method)
+            on, t_on = run(flight, cal, method, **{"consistency.contact_state": contact_state})
             off, t_off = run(flight, cal, method, **{"consistency.enabled": False})
             e_on, e_off = errors(on, flight), errors(off, flight)
             r_on, r_off = np.sqrt(np.mean(e_on**2, 0)), np.sqrt(np.mean(e_off**2, 0))
-            print(f"  {name} {method}: {len(on.summary.flag_episodes)} flagged "
+            probable = "" if on.contact is None else f"; /contact probable {np.mean(on.contact.probability > 0.5):.3f}"
+            print(f"  {name} {method}: {len(on.summary.flag_episodes)} flagged{probable} "
                   f"{[(e.flag, round(e.start, 1)) for e in on.summary.flag_episodes][:4]}; RMSE N/E/D on "
                   f"{np.round(r_on, 3).tolist()} off {np.round(r_off, 3).tolist()}; "
                   f"real-time factor on {on.summary.real_time_factor:.0f}x off {off.summary.real_time_factor:.0f}x")
@@ -105,27 +152,35 @@ def main(argv=None):
     p.add_argument("--seeds", type=seed_list, default=[3, 5], help="contact-scenario seeds (default 3,5)")
     p.add_argument("--clean-seeds", type=seed_list, default=[2, 3, 4], help="paper-validation seeds (default 2-4)")
     p.add_argument("--methods", default="online,smooth")
+    p.add_argument("--contact-state", action="store_true", help="with consistency.contact_state (/contact)")
+    p.add_argument("--no-false-flags", action="store_true", help="skip the fault-free flights")
+    p.add_argument("--only-false-flags", action="store_true", help="only the fault-free flights")
     args = p.parse_args(argv)
+    extra = {"consistency.contact_state": args.contact_state}
     from factorwind.sim import simulate
 
     methods = args.methods.split(",")
     cal = calibrated()
-    for seed in args.seeds:
+    for seed in [] if args.only_false_flags else args.seeds:
         flight = simulate("contact", seed=seed).flight()
         twin = simulate("contact", seed=seed, faults=()).flight()
         for method in methods:
-            s, _ = run(flight, cal, method)
-            s0, _ = run(twin, cal, method)
+            s, _ = run(flight, cal, method, **extra)
+            s0, _ = run(twin, cal, method, **extra)
             print(f"contact seed {seed}, {method}, power + drag:")
             print("\n".join(fault_rows(s, s0, flight, twin)))
+            if args.contact_state:
+                print(f"calibration-legs seed {seed}, {method}, power + drag, push in forward flight:")
+                print("\n".join(forward_push(cal, method, seed, True)))
         d, _ = run(flight, cal, "online", sources=("drag",))
         push = next(f for f in json.loads(flight.metadata["faults"]) if f["kind"] == "push")
         win = (d.t >= push["start"]) & (d.t < push["end"])
         cover = np.mean(np.abs(errors(d, flight))[win, :2] < 2 * d.sigma[win, :2])
         flags = sorted({f for k in np.flatnonzero(win) for f in d.flags[k]})
         print(f"contact seed {seed}, online, drag only: push window horizontal 2σ coverage {cover:.2f}, flags {flags}")
-    print("false flags (fault-free flights):")
-    false_flags(cal, methods, args.clean_seeds, args.seeds)
+    if not args.no_false_flags:
+        print("false flags (fault-free flights):")
+        false_flags(cal, methods, args.clean_seeds, args.seeds, args.contact_state)
     return 0
 
 

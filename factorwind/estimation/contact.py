@@ -34,6 +34,7 @@ from factorwind.estimation.symbols import WIND
 if TYPE_CHECKING:
     from factorwind.estimation.config import EstimatorConfig
     from factorwind.estimation.graph import GraphBuilder
+    from factorwind.estimation.inputs import GraphInputs
     from factorwind.estimation.monitor import Verdict
 
 
@@ -138,3 +139,13 @@ def contact_episodes(series: ContactSeries, dt: float) -> list[ContactEpisode]:
         out.append(ContactEpisode(float(series.t[a] - 0.5 * dt), float(series.t[b - 1] + 0.5 * dt),
                                   [float(x) for x in mean]))
     return out
+
+
+def widen_by_considers(series: ContactSeries, inputs: GraphInputs, added: np.ndarray) -> None:
+    """Add to the held contact forces' covariance what the consider parameters ``added`` (K,3,3) (m/s)² to the
+    wind's: a force read as C = b − A W − β errs by A δW where the wind errs by δW (the drag's linear model)."""
+    if inputs.drag is None:
+        return
+    held = np.einsum("kii->k", series.covariance) > 0
+    A = inputs.drag.A[held]
+    series.covariance[held] += np.einsum("kij,kjl,kml->kim", A, np.nan_to_num(added[held]), A)

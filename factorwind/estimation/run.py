@@ -25,7 +25,13 @@ from factorwind.estimation.calibration_bounds import (
     undetermined_covariance,
 )
 from factorwind.estimation.config import EstimatorConfig
-from factorwind.estimation.contact import contact_episodes, contact_mask, contact_series, with_contact
+from factorwind.estimation.contact import (
+    contact_episodes,
+    contact_mask,
+    contact_series,
+    widen_by_considers,
+    with_contact,
+)
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.measurements import build_inputs
@@ -264,9 +270,12 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
         wind, cov, timings, builder, notes, flags, contact = _solve_bounded(method, flight, vehicle, cfg, calibration,
                                                                             inputs, bar, summary)
         summary.solve_seconds = time.perf_counter() - tic
+        solved_cov = cov
         cov, summary.considered, summary.model = all_considers(
             wind, cov, inputs, cfg, vehicle, calibrated=calibration is not None,
             force_bias_estimated=builder.chains.force_bias)
+        if contact is not None:
+            widen_by_considers(contact, inputs, cov - solved_cov)
     except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError; the considers are numpy only
         raise graph_error(exc) from None
     finally:
