@@ -3,7 +3,7 @@
     python scripts/bench_faults.py                          # judge seeds 3 and 5, online and smooth
     python scripts/bench_faults.py --seeds 3 --methods online
     python scripts/bench_faults.py --clean-seeds 2-22       # the false-flag check on all validation seeds
-    python scripts/bench_faults.py --contact-state          # with the contact-force state (/contact) on
+    python scripts/bench_faults.py --no-contact-state       # a contact's drag down-weighted instead of the state
 
 Calibrates as the demo does (``paper-training`` seed 7, 180 s), then per seed flies the ``contact``
 scenario (a 15 N push for 3 s, a 5 N tether for 20 s, a 50 N collision for 50 ms, rotor 2's
@@ -14,7 +14,8 @@ and vertical), when the first flag came after the fault's start (s), the 2σ cov
 window; for the stuck ESC the vertical RMSE over the window against the twin's.  Then drag only:
 the push window's 2σ coverage and its flag.  Then false flags: on the twin, on ``steps`` and on
 ``paper-validation`` flights (``--clean-seeds``, default 2-4), and the real-time factor with the
-tests on and off.  With ``--contact-state`` (``consistency.contact_state``) every contact row also gives
+tests on and off.  With the contact-force state (``consistency.contact_state``, on unless
+``--no-contact-state``) every contact row also gives
 /contact's mean force over the fault (body FRD N), its mean σ, the fraction of its intervals whose force
 is within 2σ of the true one, and when its probability first exceeded 0.5 after the fault's start; and a
 push of 15 N for 3 s in forward flight (``calibration-legs``, where the ground speed stays at 3–5 m/s for
@@ -128,7 +129,7 @@ def fault_rows(s, twin_s, flight, twin):
     return rows
 
 
-def false_flags(cal, methods, clean_seeds, contact_seeds, contact_state=False):
+def false_flags(cal, methods, clean_seeds, contact_seeds, contact_state=True):
     from factorwind.sim import simulate
 
     flights = [(f"contact twin seed {s}", simulate("contact", seed=s, faults=()).flight()) for s in contact_seeds]
@@ -152,11 +153,12 @@ def main(argv=None):
     p.add_argument("--seeds", type=seed_list, default=[3, 5], help="contact-scenario seeds (default 3,5)")
     p.add_argument("--clean-seeds", type=seed_list, default=[2, 3, 4], help="paper-validation seeds (default 2-4)")
     p.add_argument("--methods", default="online,smooth")
-    p.add_argument("--contact-state", action="store_true", help="with consistency.contact_state (/contact)")
+    p.add_argument("--no-contact-state", action="store_true", help="consistency.contact_state off (no /contact)")
     p.add_argument("--no-false-flags", action="store_true", help="skip the fault-free flights")
     p.add_argument("--only-false-flags", action="store_true", help="only the fault-free flights")
     args = p.parse_args(argv)
-    extra = {"consistency.contact_state": args.contact_state}
+    contact_state = not args.no_contact_state
+    extra = {"consistency.contact_state": contact_state}
     from factorwind.sim import simulate
 
     methods = args.methods.split(",")
@@ -169,7 +171,7 @@ def main(argv=None):
             s0, _ = run(twin, cal, method, **extra)
             print(f"contact seed {seed}, {method}, power + drag:")
             print("\n".join(fault_rows(s, s0, flight, twin)))
-            if args.contact_state:
+            if contact_state:
                 print(f"calibration-legs seed {seed}, {method}, power + drag, push in forward flight:")
                 print("\n".join(forward_push(cal, method, seed, True)))
         d, _ = run(flight, cal, "online", sources=("drag",))
@@ -180,7 +182,7 @@ def main(argv=None):
         print(f"contact seed {seed}, online, drag only: push window horizontal 2σ coverage {cover:.2f}, flags {flags}")
     if not args.no_false_flags:
         print("false flags (fault-free flights):")
-        false_flags(cal, methods, args.clean_seeds, args.seeds, args.contact_state)
+        false_flags(cal, methods, args.clean_seeds, args.seeds, contact_state)
     return 0
 
 

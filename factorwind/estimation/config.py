@@ -180,9 +180,9 @@ class ConsistencySettings:
                               meaning="solves at most, each judged, with its faulty sources excluded or down-weighted")
     frozen_seconds: float = setting(0.5, unit="s", check=_POS,
                                     meaning="a rotor's ESC current or speed repeating one value this long is frozen")
-    contact_state: bool = setting(False, unit="", check=Check("bool"),
-                                  meaning="a contact-force state (body FRD) in the drag factors where a contact is "
-                                  "found, written to /contact (needs enabled)")
+    contact_state: bool = setting(True, unit="", check=Check("bool"),
+                                  meaning="with enabled: a contact-force state (body FRD) in the drag factors where "
+                                  "a contact is found, written to /contact (else the contact's drag is down-weighted)")
     contact_sigma: float = setting(30.0, unit="N", check=_POS,
                                    meaning="prior sigma per axis of a contact force where the tests found one")
     contact_walk: float = setting(10.0, unit="N/sqrt(s)", check=_POS,

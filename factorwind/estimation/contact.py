@@ -22,14 +22,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import gtsam
 import numpy as np
 
+from factors.drag_factor import drag_residual_with_parameters
 from factorwind.estimation.consistency import Track
 from factorwind.estimation.monitor import CONTACT
 from factorwind.estimation.summary import ContactEpisode
 from factorwind.estimation.symbols import CONTACT as CONTACT_CHAIN
-from factorwind.estimation.symbols import WIND
+from factorwind.estimation.symbols import DRAG_PARAMETERS, FORCE_BIAS
 
 if TYPE_CHECKING:
     from factorwind.estimation.config import EstimatorConfig
@@ -78,23 +78,24 @@ def _at(track: Track, k: int) -> dict[int, np.ndarray]:
 
 
 def drag_residuals(builder: GraphBuilder, wind: np.ndarray, track: Track) -> tuple[np.ndarray, np.ndarray]:
-    """(K,3) the drag residual A W − b + β (body FRD, N) at ``wind`` without any contact force, and (K,3) its
-    noise σ (NaN where an interval has no drag factor).  ``track``: the calibration variables' estimates."""
+    """(K,3) the drag residual A W − b + β + q(v̄) (body FRD, N) at ``wind`` without any contact force, and (K,3)
+    its noise σ (NaN where an interval has no drag factor, or the drag model is not a force model).
+    ``track``: the calibration variables' estimates (force bias β, drag parameters)."""
     K = builder.inputs.n_states
     r, sigma = np.full((K, 3), np.nan), np.full((K, 3), np.nan)
     d = builder.inputs.drag
-    for k in range(K):
-        factor = builder.drag_factor(k)
-        if factor is None or factor.dim() != 3 or d is None:
-            continue
-        values = gtsam.Values()
-        for key in factor.keys():
-            known = _at(track, k).get(key)
-            values.insert(key, wind[k] if key == WIND.key(builder.k0 + k) else
-                          builder.initial(key) if known is None else known)
-        whitened = -factor.linearize(values).jacobian()[1]  # linearised as A δ − b, b = −(whitened error)
-        sigma[k] = d.sigma[k]
-        r[k] = whitened * sigma[k]
+    if d is None or not builder.drag_model.force_model:
+        return r, sigma
+    quad, zero, one = np.asarray(builder.quad, float), np.zeros(3), np.ones(3)
+    force = d.force if d.force is not None else np.zeros((K, 3))
+    for k in np.flatnonzero(d.ok):
+        at, j = _at(track, int(k)), int(builder.epoch[k])
+        bias = at.get(FORCE_BIAS.key(j), zero) if builder.chains.force_bias else zero
+        params = at.get(DRAG_PARAMETERS.key(j)) if builder.chains.drag_parameters else None
+        scale, coef = (one, quad) if params is None else (params[:3], params[3:])
+        r[k] = drag_residual_with_parameters(wind[k], bias, scale, coef, d.A[k], d.b[k], force[k], d.R_bn[k],
+                                             d.velocity[k])[0]
+    sigma[d.ok] = d.sigma[d.ok]
     return r, sigma
 
 
@@ -102,7 +103,9 @@ def probability(residual: np.ndarray, variance: np.ndarray, sigma_contact: float
     """(K,) posterior probability of a contact from residuals (K,3) N and their variances (K,3) N² without one."""
     rho = sigma_contact**2 / variance
     log_bf = np.sum(-0.5 * np.log1p(rho) + 0.5 * residual**2 / variance * rho / (1.0 + rho), axis=1)
-    logit = np.log(prior) - np.log1p(-prior) + log_bf if 0 < prior < 1 else np.where(prior > 0, np.inf, -np.inf)
+    if prior <= 0 or prior >= 1:  # a certainty the data cannot move
+        return np.full(len(residual), float(prior >= 1))
+    logit = np.log(prior) - np.log1p(-prior) + log_bf
     out = 1.0 / (1.0 + np.exp(-np.clip(logit, -700, 700)))
     return np.where(np.isfinite(log_bf), out, 0.0)
 

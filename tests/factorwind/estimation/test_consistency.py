@@ -153,8 +153,8 @@ def test_a_stuck_current_is_flagged_by_rotor_and_its_samples_excluded(clean):
 
 
 def test_the_contact_state_measures_the_push_and_keeps_it_out_of_the_wind(pushed):
-    down = estimate(pushed, method="online", config=config())
-    s = estimate(pushed, method="online", config=config(**{"consistency.contact_state": True}))
+    down = estimate(pushed, method="online", config=config(**{"consistency.contact_state": False}))
+    s = estimate(pushed, method="online", config=config())
     c = s.contact
     assert down.contact is None and c is not None and c.force.shape == (len(s.t), 3)
     window = (c.t >= PUSH[0]) & (c.t < PUSH[1])
