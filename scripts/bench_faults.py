@@ -4,6 +4,7 @@
     python scripts/bench_faults.py --seeds 3 --methods online
     python scripts/bench_faults.py --clean-seeds 2-22       # the false-flag check on all validation seeds
     python scripts/bench_faults.py --no-contact-state       # a contact's drag down-weighted instead of the state
+    python scripts/bench_faults.py --state-cost --clean-seeds 2,3   # the state on contact-free flights: effect, cost
 
 Calibrates as the demo does (``paper-training`` seed 7, 180 s), then per seed flies the ``contact``
 scenario (a 15 N push for 3 s, a 5 N tether for 20 s, a 50 N collision for 50 ms, rotor 2's
@@ -52,11 +53,17 @@ def calibrated():
     return cal
 
 
-def run(flight, cal, method, **settings):
-    from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
+def _config(flight, cal, **settings):
+    from factorwind.estimation import EstimatorConfig, SensorNoise
 
-    cfg = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))).with_settings(
+    return EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))).with_settings(
         {**cal.config_changes(), "consistency.enabled": True, **settings})
+
+
+def run(flight, cal, method, **settings):
+    from factorwind.estimation import estimate
+
+    cfg = _config(flight, cal, **settings)
     tic = time.perf_counter()
     s = estimate(flight, method=method, config=cfg, calibration=cal)
     return s, time.perf_counter() - tic
@@ -148,6 +155,41 @@ def false_flags(cal, methods, clean_seeds, contact_seeds, contact_state=True):
                   f"real-time factor on {on.summary.real_time_factor:.0f}x off {off.summary.real_time_factor:.0f}x")
 
 
+def state_cost(cal, clean_seeds):
+    """The contact state on contact-free flights: the wind with and without it (bit for bit), and the time of its
+    /contact series against the online solve on the bundled sample flight (three runs)."""
+    from importlib.resources import files
+
+    from factorwind.estimation.contact import contact_series
+    from factorwind.estimation.graph import GraphBuilder
+    from factorwind.estimation.measurements import build_inputs
+    from factorwind.estimation.online import run_online
+    from factorwind.flightlog import read_flight
+    from factorwind.sim import simulate
+
+    sample = read_flight(str(files("factorwind") / "data" / "sample-flight.mcap"))
+    flights = [("sample flight", sample)]
+    flights += [(f"paper-validation seed {s}", simulate("paper-validation", seed=s).flight()) for s in clean_seeds]
+    for name, flight in flights:
+        for method in ("online", "smooth"):
+            on, _ = run(flight, cal, method)
+            off, _ = run(flight, cal, method, **{"consistency.contact_state": False})
+            same = np.array_equal(on.wind, off.wind) and np.array_equal(on.covariance, off.covariance)
+            print(f"  {name} {method}: wind and covariance identical with and without the state: {same}")
+    cfg = _config(sample, cal)
+    vehicle = cal.apply(sample.vehicle)
+    builder = GraphBuilder(build_inputs(sample, vehicle, cfg, causal=True, calibration=cal), cfg, vehicle)
+    for _ in range(3):
+        tic = time.perf_counter()
+        r = run_online(builder, want=("now",))
+        solve = time.perf_counter() - tic
+        tic = time.perf_counter()
+        contact_series(builder, r.now, r.now_cov, r.calibration_now, {}, cfg)
+        series = time.perf_counter() - tic
+        print(f"  sample flight: online solve {solve:.3f} s, /contact series {series:.4f} s "
+              f"({100 * series / solve:.1f} %)")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=seed_list, default=[3, 5], help="contact-scenario seeds (default 3,5)")
@@ -156,6 +198,8 @@ def main(argv=None):
     p.add_argument("--no-contact-state", action="store_true", help="consistency.contact_state off (no /contact)")
     p.add_argument("--no-false-flags", action="store_true", help="skip the fault-free flights")
     p.add_argument("--only-false-flags", action="store_true", help="only the fault-free flights")
+    p.add_argument("--state-cost", action="store_true",
+                   help="only the contact state's cost and effect on contact-free flights (sample, --clean-seeds)")
     args = p.parse_args(argv)
     contact_state = not args.no_contact_state
     extra = {"consistency.contact_state": contact_state}
@@ -163,6 +207,9 @@ def main(argv=None):
 
     methods = args.methods.split(",")
     cal = calibrated()
+    if args.state_cost:
+        state_cost(cal, args.clean_seeds)
+        return 0
     for seed in [] if args.only_false_flags else args.seeds:
         flight = simulate("contact", seed=seed).flight()
         twin = simulate("contact", seed=seed, faults=()).flight()
