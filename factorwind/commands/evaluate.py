@@ -137,8 +137,9 @@ def flagged(metadata: dict) -> dict[str, list[dict]]:
     return out
 
 
-def episodes_of(est, metadata_flags: dict[str, list[dict]]) -> dict[str, list[dict]]:
+def episodes_of(est, metadata_flags: dict[str, list[dict]], shift: float = 0.0) -> dict[str, list[dict]]:
     """Flagged episodes per topic: from the messages' own ``flags`` where the topic has any, else the summary's.
+    ``shift`` (s) puts the messages' times on the truth's clock, as the metrics are.
 
     The messages' flags are what a reader of the file sees without factorwind's metadata; a topic whose messages
     hold none keeps the summary's episodes (files written before the field existed; an empty list: none flagged).
@@ -148,7 +149,25 @@ def episodes_of(est, metadata_flags: dict[str, list[dict]]) -> dict[str, list[di
     out = dict(metadata_flags)
     for topic, s in est.estimates.items():
         if s.flags is not None and any(len(row) for row in s.flags):
-            out[topic] = message_flag_episodes(s.t, s.flags)
+            out[topic] = message_flag_episodes(s.t + shift, s.flags)
+    return out
+
+
+def contact_episodes_of(est, shift: float = 0.0) -> dict[str, list[dict]]:
+    """Per contact topic (``/contact``, ``/contact/smoothed``): the runs of messages whose probability exceeds 0.5,
+    with their mean force (body FRD, N) over the messages that held a force (non-zero covariance)."""
+    from factorwind.evaluation import message_flag_episodes
+
+    out = {}
+    for topic, c in sorted(est.contacts.items()):
+        rows = [("contact",) if p > 0.5 else () for p in np.atleast_1d(c.probability)]
+        episodes = message_flag_episodes(c.t + shift, rows)
+        for e in episodes:
+            span = (c.t + shift >= e["start"]) & (c.t + shift <= e["end"])
+            held = span & (np.einsum("kii->k", c.covariance) > 0)
+            e["mean_force"] = (c.force[held].mean(axis=0) if held.any() else np.zeros(3)).tolist()
+            del e["flag"]
+        out[topic] = episodes
     return out
 
 
@@ -180,19 +199,24 @@ def run(args):
             title = f"{name}: wind estimate against " + (
                 "its true wind" if source is truth else f"the true wind in {Path(args.truth).name}")
             plot_wind(png, series, truth=(truth.wind_truth.t, truth.wind_truth.wind), power=power, title=title)
-    flags = episodes_of(est, flagged(est.metadata))
+    flags = episodes_of(est, flagged(est.metadata), shift)
     for topic, s in est.estimates.items():
         if s.flags is not None and topic in results and any(len(row) for row in s.flags):
             results[topic]["flagged_fraction"] = float(np.mean([len(row) > 0 for row in s.flags]))
+    contacts = contact_episodes_of(est, shift)
     if args.json:
         for topic, episodes in flags.items():
             if topic in results:
                 results[topic]["flags"] = episodes
-        print(json.dumps(results, indent=2))
+        print(json.dumps({**results, **{t: {"contact_episodes": e} for t, e in contacts.items()}}, indent=2))
     else:
         print(format_table(results))
         for line in flag_lines(flags):
             print(f"flagged {line}" if " from " in line else line)
+        for topic, episodes in contacts.items():
+            for e in episodes:
+                force = " / ".join(f"{x:.1f}" for x in e["mean_force"])
+                print(f"{topic}: contact from {e['start']:.1f} to {e['end']:.1f} s, mean force {force} N (body FRD)")
     if args.plot:
         print(f"wrote {args.plot}", file=sys.stderr)
     return 0

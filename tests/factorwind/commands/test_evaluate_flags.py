@@ -35,3 +35,18 @@ def test_message_flags_make_the_episodes_and_override_the_summary():
                                      "/wind/smoothed": SimpleNamespace(t=t, flags=none)})
     summary = {"/wind/estimate": [], "/wind/smoothed": [{"flag": "contact", "start": 1.0, "end": 2.0}]}
     assert episodes_of(est, summary) == {"/wind/estimate": episodes, "/wind/smoothed": summary["/wind/smoothed"]}
+
+
+def test_contact_episodes_come_from_the_contact_topics_probability():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from factorwind.commands.evaluate import contact_episodes_of
+
+    t = np.arange(10) * 0.2 + 0.1
+    force, cov, p = np.zeros((10, 3)), np.zeros((10, 3, 3)), np.zeros(10)
+    force[3:6], cov[3:7], p[3:6] = [15.0, 0.0, 1.0], np.eye(3), 0.99
+    est = SimpleNamespace(contacts={"/contact": SimpleNamespace(t=t, force=force, covariance=cov, probability=p)})
+    [e] = contact_episodes_of(est)["/contact"]
+    assert (round(e["start"], 6), round(e["end"], 6)) == (0.7, 1.1) and e["mean_force"] == [15.0, 0.0, 1.0]
