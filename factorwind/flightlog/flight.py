@@ -90,10 +90,22 @@ class Wind(Series):
 
 @dataclass(eq=False)
 class WindEstimate(Series):
-    """A wind estimate: wind (N, 3) NED m/s and its covariance (N, 3, 3) (m/s)², or None if the log has none."""
+    """A wind estimate: wind (N, 3) NED m/s and its covariance (N, 3, 3) (m/s)², or None if the log has none;
+    ``flags`` (N,) object array of tuples of strings, what the consistency tests found at each estimate
+    (empty tuples where a message holds none; None for a series made without them)."""
 
     wind: np.ndarray
     covariance: np.ndarray | None = None
+    flags: np.ndarray | None = None
+
+
+@dataclass(eq=False)
+class Contact(Series):
+    """``/contact``: force (N, 3) body FRD N, its covariance (N, 3, 3) N², probability (N,) 0–1 that a contact acts."""
+
+    force: np.ndarray
+    covariance: np.ndarray
+    probability: np.ndarray
 
 
 @dataclass(eq=False)
@@ -111,6 +123,7 @@ SERIES_TYPES: dict[str, type[Series]] = {
     "factorwind.Wind": Wind,
     "factorwind.WindEstimate": WindEstimate,
     "factorwind.CollectiveThrust": CollectiveThrust,
+    "factorwind.Contact": Contact,
 }
 """Schema name -> the series class that holds its samples."""
 
@@ -138,6 +151,7 @@ class Flight:
     wind_truth: Wind | None = None
     collective_thrust: CollectiveThrust | None = None
     estimates: dict[str, WindEstimate] = field(default_factory=dict)
+    contacts: dict[str, Contact] = field(default_factory=dict)
     span: tuple[float, float] | None = None
 
     @cached_property
