@@ -56,7 +56,8 @@ def _run(job):
         s = estimate(flight, method=method, config=cfg, calibration=cal)
         m = metrics(s.t, s.wind, s.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5.0)
         inside = m["coverage_2sigma"]
-        out[method] = dict(h=m["rmse_horizontal"], v=m["rmse"][2], cov=[float(c) for c in inside])
+        out[method] = dict(h=m["rmse_horizontal"], v=m["rmse"][2], cov=[float(c) for c in inside],
+                           nees_h=m["nees_horizontal"], nees=m["nees"])
     return out
 
 
@@ -92,12 +93,13 @@ def main() -> None:
     print(f"paper-validation, 160 s, figure-of-merit drift {args.fm_drift:g}; calibration: paper-training seed 7, "
           "600 s")
     print(cal_note + "\n")
-    print("| seed | online horiz. | online vert. | online 2σ N/E/D | smooth horiz. | smooth vert. | "
-          "smooth 2σ N/E/D |\n|---|---|---|---|---|---|---|")
+    print("| seed | online horiz. | online vert. | online 2σ N/E/D | online NEES h | smooth horiz. | smooth vert. | "
+          "smooth 2σ N/E/D | smooth NEES h |\n|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         o, s = r["online"], r["smooth"]
         print(f"| {r['seed']} | {o['h']:.3f} | {o['v']:.3f} | {'/'.join(f'{c:.2f}' for c in o['cov'])} | "
-              f"{s['h']:.3f} | {s['v']:.3f} | {'/'.join(f'{c:.2f}' for c in s['cov'])} |")
+              f"{o['nees_h']:.2f} | {s['h']:.3f} | {s['v']:.3f} | {'/'.join(f'{c:.2f}' for c in s['cov'])} | "
+              f"{s['nees_h']:.2f} |")
     n = len(rows)
 
     def count(pred):
@@ -120,7 +122,9 @@ def main() -> None:
         rms_h = np.sqrt(np.mean([r[method]["h"] ** 2 for r in rows]))
         rms_v = np.sqrt(np.mean([r[method]["v"] ** 2 for r in rows]))
         print(f"* {method}: RMSE over all seeds horizontal {rms_h:.3f}, vertical {rms_v:.3f}; "
-              f"2σ coverage pooled N/E/D {'/'.join(f'{c:.2f}' for c in pooled)}")
+              f"2σ coverage pooled N/E/D {'/'.join(f'{c:.2f}' for c in pooled)}; NEES pooled horizontal "
+              f"{np.mean([r[method]['nees_h'] for r in rows]):.2f} (2 ideal), 3-D "
+              f"{np.mean([r[method]['nees'] for r in rows]):.2f} (3 ideal)")
 
 
 if __name__ == "__main__":
