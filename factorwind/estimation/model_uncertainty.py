@@ -17,12 +17,17 @@ is added to every wind sample's:
 
 States the graph estimates (``calibration.states`` ``drag`` or ``power_gain``)
 carry their own uncertainty and are not considered again.
+
+A vehicle file may state its own σ (its ``[uncertainty]`` table, e.g. from a wind-tunnel
+test): each replaces the setting it names while that setting is at its default, so a
+``--set`` still wins (:func:`vehicle_settings`); the horizontal force bias's
+(``force_bias_sigma``) replaces ``calibration.accel_bias_sigma`` in the force-bias consider.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,6 +42,10 @@ if TYPE_CHECKING:
 
 NOTE = "uncalibrated: σ includes model uncertainty"
 
+# the vehicle file's [uncertainty] field → the calibration setting it replaces in an uncalibrated run
+FILE_SETTINGS = {"drag_scale_sigma": "model_drag_scale_sigma", "drag_area_sigma": "model_drag_area_sigma",
+                 "figure_of_merit_sigma": "model_fm_sigma", "force_bias_sigma": "accel_bias_sigma"}
+
 
 @dataclass
 class ModelSigmas:
@@ -46,6 +55,7 @@ class ModelSigmas:
     drag_scale: float | None = None
     drag_area: float | None = None
     figure_of_merit: float | None = None
+    from_file: tuple[str, ...] = field(default=())  # [uncertainty] fields of the vehicle file that were used
 
     def describe(self) -> str:
         """One line: which model errors the σ includes."""
@@ -56,7 +66,25 @@ class ModelSigmas:
             parts.append(f"quadratic drag C_D S ±{self.drag_area:.3g} m²")
         if self.figure_of_merit is not None:
             parts.append(f"figure of merit ±{100 * self.figure_of_merit:.0f} % common to all rotors")
+        if self.from_file:
+            parts.append("σ stated by the vehicle file: " + ", ".join(self.from_file))
         return NOTE + (" (" + ", ".join(parts) + ", one error per flight)" if parts else "")
+
+
+def vehicle_settings(cfg: EstimatorConfig, vehicle: Vehicle) -> tuple[EstimatorConfig, tuple[str, ...]]:
+    """``cfg`` with each σ the vehicle file states in place of its setting's default (a setting changed from
+    its default is the user's and wins), and the file fields used; for uncalibrated runs only."""
+    c, default = cfg.calibration, type(cfg.calibration)()
+    stated = vehicle.uncertainty
+    changes: dict[str, Any] = {}
+    for name, setting_name in FILE_SETTINGS.items():
+        value = getattr(stated, name)
+        if value is not None and getattr(c, setting_name) == getattr(default, setting_name):
+            changes[setting_name] = float(value)
+    if not changes:
+        return cfg, ()
+    used = tuple(n for n, s in FILE_SETTINGS.items() if s in changes)
+    return replace(cfg, calibration=replace(c, **changes)), used
 
 
 def drag_parameter_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle, cov_theta: np.ndarray,
@@ -121,9 +149,12 @@ def all_considers(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: E
     """The wind covariance with the vehicle file's model errors (uncalibrated runs only) and then every
     consider parameter of :mod:`.consider` added; their σ, and the model σ (None: calibrated)."""
     model, common_gain = None, None
+    if not calibrated:
+        cfg, from_file = vehicle_settings(cfg, vehicle)
     if applies(cfg, calibrated):
         extra, model = model_covariance(wind, inputs, cfg, vehicle)
         cov, common_gain = cov + extra, model.figure_of_merit
+        model.from_file = from_file
     cov, sigmas = add_considers(wind, cov, inputs, cfg, vehicle, force_bias_estimated=force_bias_estimated,
                                 common_gain_sigma=common_gain)
     return cov, sigmas, model

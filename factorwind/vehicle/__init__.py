@@ -4,7 +4,7 @@ A vehicle file (format ``factorwind.vehicle/1``, docs/vehicle.md) is
 human-editable TOML with SI units throughout, body frame FRD.  Modules:
 
 * :mod:`~factorwind.vehicle.fields`: every field, its unit, bounds and what needs it;
-* :mod:`~factorwind.vehicle.model`: :class:`Vehicle`, :class:`Rotor`, :class:`Drag`;
+* :mod:`~factorwind.vehicle.model`: :class:`Vehicle`, :class:`Rotor`, :class:`Drag`, :class:`Uncertainty`;
 * :mod:`~factorwind.vehicle.parse`: reading a file, every problem reported at once;
 * :mod:`~factorwind.vehicle.bundled`: the shipped vehicles and templates, ``--vehicle`` resolution;
 * :mod:`~factorwind.vehicle.hover`: what follows from a file (hover speed, power, current);
@@ -21,7 +21,7 @@ from factorwind.vehicle.bundled import (
     template_path,
 )
 from factorwind.vehicle.fields import USES
-from factorwind.vehicle.model import FORMAT, STANDARD_GRAVITY, Drag, Rotor, Vehicle
+from factorwind.vehicle.model import FORMAT, STANDARD_GRAVITY, Drag, Rotor, Uncertainty, Vehicle
 from factorwind.vehicle.parse import VehicleProblems, load_vehicle, vehicle_from_toml
 
 __all__ = [
@@ -30,6 +30,7 @@ __all__ = [
     "USES",
     "Drag",
     "Rotor",
+    "Uncertainty",
     "Vehicle",
     "VehicleProblems",
     "bundled_names",

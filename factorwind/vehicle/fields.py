@@ -107,5 +107,19 @@ DRAG = (
          "(0: linear drag only)", "optional", default=[0.0, 0.0, 0.0], lo=0.0, hi=10.0, shape=(3,)),
 )
 
-TABLES = {"": TOP, "rotor": ROTOR, "drag": DRAG}
-"""Field specs per table: "" the top level, "rotor" each [[rotor]], "drag" the [drag] table."""
+UNCERTAINTY = (
+    Spec("drag_scale_sigma", "number", "1", "σ of the linear drag D_l as a relative scale per body axis (0.1: "
+         "±10 %); without a calibration file it replaces calibration.model_drag_scale_sigma", "optional",
+         lo=0.0, hi=3.0),
+    Spec("drag_area_sigma", "number", "m²", "σ of the airframe drag area C_D S per body axis; without a "
+         "calibration file it replaces calibration.model_drag_area_sigma", "optional", lo=0.0, hi=10.0),
+    Spec("figure_of_merit_sigma", "number", "1", "relative σ of the figure of merit, one error common to all "
+         "rotors; without a calibration file it replaces calibration.model_fm_sigma", "optional", lo=0.0, hi=1.0),
+    Spec("force_bias_sigma", "number", "m/s²", "σ of a horizontal force bias / mass per body axis (accelerometer "
+         "bias, thrust-axis tilt); without a calibration file it replaces calibration.accel_bias_sigma",
+         "optional", lo=0.0, hi=10.0),
+)
+
+TABLES = {"": TOP, "rotor": ROTOR, "drag": DRAG, "uncertainty": UNCERTAINTY}
+"""Field specs per table: "" the top level, "rotor" each [[rotor]], "drag" the [drag] table, "uncertainty" the
+[uncertainty] table (the file's own σ of its model figures, all optional)."""

@@ -79,6 +79,21 @@ class Drag:
 
 
 @dataclass(frozen=True)
+class Uncertainty:
+    """The file's own σ of its model figures (None: not stated, the estimator's default applies).
+
+    ``drag_scale_sigma``: linear drag as a relative scale per body axis (1); ``drag_area_sigma``: airframe
+    C_D S per body axis (m²); ``figure_of_merit_sigma``: relative, common to all rotors (1);
+    ``force_bias_sigma``: horizontal force bias / mass per body axis (m/s²).
+    """
+
+    drag_scale_sigma: float | None = None
+    drag_area_sigma: float | None = None
+    figure_of_merit_sigma: float | None = None
+    force_bias_sigma: float | None = None
+
+
+@dataclass(frozen=True)
 class Vehicle:
     """A multicopter: rigid body plus rotors, with vectorised rotor arrays.
 
@@ -94,6 +109,7 @@ class Vehicle:
     gravity: float  # m/s²
     rotors: tuple[Rotor, ...]
     drag: Drag
+    uncertainty: Uncertainty = field(default_factory=Uncertainty)
     source: str = "<memory>"
     text: str = field(default="", repr=False, compare=False)
 

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from factorwind.errors import VehicleError
-from factorwind.vehicle.fields import DRAG, ROTOR, TABLES, TOP, Spec
-from factorwind.vehicle.model import FORMAT, Drag, Rotor, Vehicle
+from factorwind.vehicle.fields import DRAG, ROTOR, TABLES, TOP, UNCERTAINTY, Spec
+from factorwind.vehicle.model import FORMAT, Drag, Rotor, Uncertainty, Vehicle
 
 _BAD = object()  # a field that was present but wrong (already reported)
 
@@ -156,6 +156,7 @@ def vehicle_from_toml(text: str, source: str = "<vehicle>") -> Vehicle:
 
     rotors = _rotors(r, doc.get("rotor"))
     drag = _drag(r, doc.get("drag", {}))
+    uncertainty = _uncertainty(r, doc.get("uncertainty", {}))
     if r.problems:
         raise VehicleProblems(source, r.problems)
     return Vehicle(
@@ -167,6 +168,7 @@ def vehicle_from_toml(text: str, source: str = "<vehicle>") -> Vehicle:
         gravity=top["gravity"],
         rotors=tuple(rotors),
         drag=drag,
+        uncertainty=uncertainty,
         source=source,
         text=text,
     )
@@ -232,6 +234,15 @@ def _drag(r: _Reader, table: object) -> Drag | None:
         return None
     return Drag(linear=v["linear"], px4_bcoef=v["px4_bcoef"], px4_mcoef=v["px4_mcoef"],
                 quadratic_area=v["quadratic_area"])
+
+
+def _uncertainty(r: _Reader, table: object) -> Uncertainty:
+    if not isinstance(table, dict):
+        r.problem("uncertainty", "an [uncertainty] table", table)
+        return Uncertainty()
+    r.unknown(table, "uncertainty: ", UNCERTAINTY)
+    v = {s.key: r.read(s, table, "uncertainty.") for s in UNCERTAINTY}
+    return Uncertainty(**{k: None if x is _BAD else x for k, x in v.items()})
 
 
 def load_vehicle(path: str | Path) -> Vehicle:

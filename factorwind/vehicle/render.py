@@ -13,7 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from factorwind.vehicle.fields import DRAG, ROTOR, TOP, Spec
+from factorwind.vehicle.fields import DRAG, ROTOR, TOP, UNCERTAINTY, Spec
 from factorwind.vehicle.model import FORMAT, Rotor, Vehicle
 
 _NEEDED = {"always": "required", "power": "needed for power-based estimation and the simulator",
@@ -98,6 +98,10 @@ def render_vehicle(vehicle: Vehicle, header: tuple[str, ...] | list[str] = (),
     out += ["", "[drag]"]
     for spec in DRAG:
         out += _field(spec, getattr(vehicle.drag, spec.key), notes.get(f"drag.{spec.key}"), describe=True)
+    out += ["", "[uncertainty]"]
+    for spec in UNCERTAINTY:
+        out += _field(spec, getattr(vehicle.uncertainty, spec.key), notes.get(f"uncertainty.{spec.key}"),
+                      describe=True)
     for k, rotor in enumerate(vehicle.rotors):
         out += ["", "[[rotor]]"]
         for spec in ROTOR:

@@ -10,7 +10,7 @@ from factorwind.calibration.model import Calibration
 from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
 from factorwind.estimation.model_uncertainty import NOTE
 from factorwind.estimation.summary import report_lines
-from factorwind.vehicle import bundled_vehicle
+from factorwind.vehicle import Uncertainty, bundled_vehicle
 
 NOISE = SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01)
 HEXA = bundled_vehicle("tomic2016-hexa")
@@ -54,7 +54,8 @@ def test_a_drag_scale_off_by_its_sigma_is_covered_only_with_the_model_uncertaint
 
 def test_the_summary_and_the_report_say_uncalibrated(draggy):
     s = estimate(draggy, method="online", config=EstimatorConfig(noise=NOISE), vehicle=HEXA)
-    assert s.summary.to_dict()["model"] == {"drag_scale": 0.3, "drag_area": 0.02, "figure_of_merit": 0.1}
+    assert s.summary.to_dict()["model"] == {"drag_scale": 0.3, "drag_area": 0.02, "figure_of_merit": 0.1,
+                                            "from_file": ()}
     line = next(x for x in report_lines(s.summary) if NOTE in x)
     assert "linear drag ±30 %" in line and "figure of merit ±10 %" in line
 
@@ -73,3 +74,36 @@ def test_a_calibrated_run_is_unchanged(draggy):
     assert s.summary.model is None
     np.testing.assert_array_equal(s.covariance, blind.covariance)
     assert not any(NOTE in x for x in report_lines(s.summary))
+
+
+def test_the_vehicle_files_own_sigma_replaces_the_defaults_and_a_set_still_wins(draggy):
+    cfg = EstimatorConfig(noise=NOISE)
+    stated = replace(HEXA, uncertainty=Uncertainty(drag_scale_sigma=0.05, drag_area_sigma=0.002,
+                                                   force_bias_sigma=0.0))
+    default = estimate(draggy, method="online", config=cfg, vehicle=HEXA)
+    tight = estimate(draggy, method="online", config=cfg, vehicle=stated)
+    np.testing.assert_allclose(tight.wind, default.wind)
+    m = tight.summary.model
+    assert m is not None and m.drag_scale == 0.05 and m.drag_area == 0.002 and m.figure_of_merit == 0.1
+    assert m.from_file == ("drag_scale_sigma", "drag_area_sigma", "force_bias_sigma")
+    assert tight.summary.considered.force_bias is None  # stated as 0: not considered
+    line = next(x for x in report_lines(tight.summary) if NOTE in x)
+    assert "linear drag ±5 %" in line and "drag_scale_sigma" in line
+    # a drag scale truly 30 % off, stated as known to 5 %: the σ shrinks and the 30 % error is no longer covered
+    err, sig = _horizontal(tight)
+    _, sig_default = _horizontal(default)
+    assert np.all(np.median(sig, axis=0) < 0.5 * np.median(sig_default, axis=0))
+    assert np.mean(np.abs(err) < 2 * sig) < 0.5
+    user = estimate(draggy, method="online", config=cfg.with_settings({"calibration.model_drag_scale_sigma": 0.3001}),
+                    vehicle=stated)
+    assert user.summary.model is not None and user.summary.model.drag_scale == 0.3001
+    assert user.summary.model.from_file == ("drag_area_sigma", "force_bias_sigma")
+
+
+def test_a_calibrated_run_ignores_the_vehicle_files_sigma(draggy):
+    cal = Calibration(vehicle=HEXA.name, n_rotors=HEXA.n_rotors)
+    stated = replace(HEXA, uncertainty=Uncertainty(drag_scale_sigma=0.05, force_bias_sigma=0.2))
+    cfg = EstimatorConfig(noise=NOISE)
+    a = estimate(draggy, method="online", config=cfg, vehicle=HEXA, calibration=cal)
+    b = estimate(draggy, method="online", config=cfg, vehicle=stated, calibration=cal)
+    np.testing.assert_array_equal(a.covariance, b.covariance)

@@ -141,7 +141,23 @@ def test_docs_list_every_field():
 
     doc = (REPO / "docs" / "vehicle.md").read_text()
     for table, specs in TABLES.items():
-        section = doc.split({"": "### Top level", "drag": "### `[drag]`", "rotor": "### `[[rotor]]`"}[table])[1]
+        section = doc.split({"": "### Top level", "drag": "### `[drag]`", "rotor": "### `[[rotor]]`",
+                             "uncertainty": "### `[uncertainty]`"}[table])[1]
         section = section.split("\n### ")[0].split("\n## ")[0]
         for spec in specs:
             assert f"| `{spec.key}` |" in section, (table, spec.key)
+
+
+def test_the_uncertainty_table_is_optional_and_validated_like_every_field():
+    assert bundled_vehicle("generic-quad-x").uncertainty.drag_scale_sigma is None
+    v = vehicle_from_toml(BASE + "\n[uncertainty]\ndrag_scale_sigma = 0.1\nforce_bias_sigma = 0.02\n")
+    assert (v.uncertainty.drag_scale_sigma, v.uncertainty.force_bias_sigma) == (0.1, 0.02)
+    assert v.uncertainty.figure_of_merit_sigma is None and v.uncertainty.drag_area_sigma is None
+    err = _problems(BASE + "\n[uncertainty]\ndrag_scale_sigma = -0.1\ndrag_scale_sgima = 0.1\ndrag_area_sigma = 'x'\n")
+    assert len(err.problems) == 3
+    text = "\n".join(err.problems)
+    assert "field 'uncertainty.drag_scale_sigma': expected a number >= 0 and <= 3 in 1, got -0.1" in text
+    assert "uncertainty: 'drag_scale_sgima': unknown field; did you mean 'drag_scale_sigma'?" in text
+    assert "field 'uncertainty.drag_area_sigma': expected a finite number in m²" in text
+    assert "expected an [uncertainty] table" in _problems(BASE.replace("[drag]", "uncertainty = 1\n[drag]", 1)
+                                                          ).problems[0]

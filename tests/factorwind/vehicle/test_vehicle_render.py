@@ -13,7 +13,8 @@ from factorwind.vehicle import (
     template_path,
     vehicle_from_toml,
 )
-from factorwind.vehicle.fields import DRAG, ROTOR, TOP
+from factorwind.vehicle.fields import DRAG, ROTOR, TOP, UNCERTAINTY
+from factorwind.vehicle.model import Uncertainty
 from factorwind.vehicle.render import header_of, render_vehicle
 
 
@@ -44,7 +45,7 @@ def test_round_trip(name):
     assert_same_vehicle(v, vehicle_from_toml(text, "again.toml"))
     assert text.startswith("# a header line\n")
     assert max(len(line) for line in text.splitlines()) <= 120
-    for spec in TOP[1:] + DRAG + ROTOR:  # every field is written, with what it means the first time
+    for spec in TOP[1:] + DRAG + UNCERTAINTY + ROTOR:  # every field is written, with what it means the first time
         assert f"# {spec.key}: " in text, spec.key
 
 
@@ -73,3 +74,12 @@ def test_full_matrices_round_trip():
     again = vehicle_from_toml(render_vehicle(v), "full.toml")
     np.testing.assert_array_equal(again.drag.linear, D)
     np.testing.assert_array_equal(again.inertia, J)
+
+
+def test_stated_uncertainty_round_trips_and_unstated_is_written_commented_out():
+    v = bundled_vehicle("generic-quad-x")
+    text = render_vehicle(v)
+    assert "[uncertainty]" in text and "# drag_scale_sigma = 0.0  # not set" in text
+    assert vehicle_from_toml(text, "again.toml").uncertainty == Uncertainty()
+    stated = dataclasses.replace(v, uncertainty=Uncertainty(drag_scale_sigma=0.12, force_bias_sigma=0.03))
+    assert vehicle_from_toml(render_vehicle(stated), "again.toml").uncertainty == stated.uncertainty
