@@ -2,8 +2,11 @@
 
 * An **undetermined** calibration state of a smoothed flight (σ at least half
   its prior σ, see :mod:`.calibration_report`) traded with the wind: its value is whatever the
-  wind's prior and the walk left it at.  Its prior uncertainty is added to the
-  wind covariance as a consider parameter, one error for the whole flight:
+  wind's prior and the walk left it at.  It keeps its prior uncertainty in the
+  wind covariance as a consider parameter, one error for the whole flight: the
+  smoother's marginal already holds its posterior σ, so what is added is the rest,
+  prior σ² − posterior σ² (adding the whole prior on top would count the part
+  the marginal holds twice and make the σ too wide);
   the force bias through the drag residual (Δw = −J_W⁻¹ ΔF), the drag scale and
   quadratic coefficient through ∂r/∂θ (Δw = −J_W⁻¹ J_θ Δθ, at the estimated θ).
   Online, each estimate's marginal already holds the states' uncertainty at
@@ -76,22 +79,28 @@ def held_drag_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle
     return drag_parameter_covariance(wind, inputs, vehicle, np.diag(sig**2))
 
 
+def _missing_variance(state: CalibrationState) -> np.ndarray:
+    """Per component: prior σ² − posterior σ² where undetermined (at least 0), else 0."""
+    prior, post = np.asarray(state.prior_sigma, dtype=float), np.asarray(state.sigma, dtype=float)
+    return np.where(np.asarray(state.determined, dtype=bool), 0.0, np.maximum(prior**2 - post**2, 0.0))
+
+
 def undetermined_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle,
                             states: dict[str, CalibrationState]) -> tuple[np.ndarray, list[str]]:
-    """(K,3,3) (m/s)²: the prior σ of every undetermined force-bias and drag-parameter component, and their
-    names (e.g. ``drag_scale x``)."""
+    """(K,3,3) (m/s)²: what the marginal lacks of the prior σ of every undetermined force-bias and
+    drag-parameter component (prior σ² − its posterior σ², per component), and their names (e.g.
+    ``drag_scale x``)."""
     out, names = np.zeros((len(wind), 3, 3)), []
     bias = states.get("force_bias")
     if bias is not None:
-        var = np.array([p**2 if not d else 0.0 for d, p in zip(bias.determined, bias.prior_sigma, strict=True)])
+        var = _missing_variance(bias)
         names += [f"force_bias {AXES[i]}" for i in np.flatnonzero(var)]
         if var.any():
             out += force_covariance(wind, inputs, vehicle, np.diag(var))
     scale, quad = states.get("drag_scale"), states.get("drag_quadratic")
     if scale is not None and quad is not None:
         parts = (scale, quad)
-        var = np.array([p**2 if not d else 0.0 for c in parts for d, p in zip(c.determined, c.prior_sigma,
-                                                                              strict=True)])
+        var = np.concatenate([_missing_variance(c) for c in parts])
         names += [f"{n} {AXES[i % 3]}" for i, n in ((i, ("drag_scale", "drag_quadratic")[i // 3])
                                                      for i in np.flatnonzero(var))]
         if var.any():
