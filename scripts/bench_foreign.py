@@ -20,7 +20,12 @@ as ``factorwind calibrate``, which cannot run here because it also fits the powe
 motor current RotorPy does not have.  The fit is written as a calibration file; a constant force
 bias is per flight (the accelerometer's), so the file carries none and the estimator's own
 force-bias state takes each test flight's (or, on a flight that does not turn, its prior σ is
-considered).  Each test flight is then estimated through the CLI
+considered).  Two priors of the estimate come from the same fit, never from the test flights: the
+force bias's (``calibration.accel_bias_sigma``: the RMS of the training flights' per-flight x and y
+biases over the mass) and the vertical force model's per-flight error (``drag.thrust_sigma_rel``:
+the fit's vertical residual σ over the weight, which holds the flights' own offsets since none is
+fitted per flight); ``--nominal-priors`` keeps the defaults (0.05 m/s², 10 % of the weight).
+Each test flight is then estimated through the CLI
 (``factorwind estimate FLIGHT --method online,smooth --sources drag --calibration CAL``) and
 scored by ``factorwind evaluate --json`` (first 2 s left out), beside RotorPy's ``WindUKF`` as
 shipped (its default noise, initial state and RotorPy's parasitic-drag coefficients) and with its
@@ -179,12 +184,13 @@ def _bins(t, arrays, n_bins):
 
 
 def fit_drag(flights, vehicle):
-    """Drag calibration from flights with /wind/truth; returns (Calibration, report lines).
+    """Drag calibration from flights with /wind/truth; returns (Calibration, report lines, priors).
 
     Per body axis i (FRD):  M a_i − f_i = Σ_j D_ij (Σϖ v_r,B)_j − ½ρ C_D S_i v_i‖v‖ + β_i,flight
     on 0.1 s means, with β per flight on x and y (a vertical bias cannot be told from the thrust
     coefficient, as in ``factorwind calibrate``).  A negative C_D S is refitted without it (0).
-    The residual σ per axis is the calibration's drag σ.
+    The residual σ per axis is the calibration's drag σ.  ``priors``: the estimator settings the fit
+    implies beyond the calibration file (see the module's docstring).
     """
     rows = []
     for f in flights:
@@ -202,7 +208,7 @@ def fit_drag(flights, vehicle):
     X, Q, y = (np.concatenate([r[i] for r in rows]) for i in range(3))
     owner = np.repeat(np.arange(len(rows)), n)
     biases = (owner[:, None] == np.arange(len(rows))[None, :]).astype(float)
-    D, area, sigma, lines = np.zeros((3, 3)), np.zeros(3), np.zeros(3), []
+    D, area, sigma, lines, flight_bias = np.zeros((3, 3)), np.zeros(3), np.zeros(3), [], []
     for i, axis in enumerate("xyz"):
         cols = [X, Q[:, i:i + 1]] + ([biases] if i < 2 else [])
         A = np.hstack(cols)
@@ -213,6 +219,8 @@ def fit_drag(flights, vehicle):
         D[i], area[i] = coef[:3], coef[3]
         res = y[:, i] - A @ coef
         sigma[i] = max(float(np.std(res)), 1e-3)
+        if i < 2:
+            flight_bias.append(coef[4:])
         bias_text = (", force bias per flight " + " ".join(f"{b:+.3f}" for b in coef[4:]) + " N") if i < 2 else ""
         lines.append(f"  force {axis}: D_{axis}· = [{coef[0]:.3e} {coef[1]:.3e} {coef[2]:.3e}] N/(m/s·rad/s), "
                      f"C_D S {coef[3]:.4f} m², residual σ {sigma[i]:.4f} N, condition {cond:.3g}{bias_text}")
@@ -220,7 +228,9 @@ def fit_drag(flights, vehicle):
                       force_bias=np.zeros(3), drag_sigma=sigma,
                       notes=[f"drag fitted by scripts/bench_foreign.py from {len(flights)} RotorPy training flight(s) "
                              "with /wind/truth (no power model: RotorPy has no motor current)"])
-    return cal, lines
+    priors = {"calibration.accel_bias_sigma": float(np.sqrt(np.mean(np.square(flight_bias)))) / vehicle.mass,
+              "drag.thrust_sigma_rel": float(sigma[2]) / vehicle.weight}
+    return cal, lines, priors
 
 
 def _lstsq(A, y):
@@ -293,14 +303,17 @@ def _cli(*argv) -> str:
     return run.stdout
 
 
-def estimate_and_score(log: Path, calibration: Path | None, workdir: Path, suffix: str = "") -> dict:
-    """factorwind estimate (online and smoothed, drag only) and evaluate --json; {label: metrics}.
+def estimate_and_score(log: Path, calibration: Path | None, workdir: Path, suffix: str = "",
+                       settings: dict | None = None) -> dict:
+    """factorwind estimate (online and smoothed, drag only, ``settings`` as --set) and evaluate --json;
+    {label: metrics}.
 
     ``calibration`` None: the vehicle file alone (its nominal drag: RotorPy's own coefficients).
     """
     est = workdir / f"{log.stem}.estimate{'-file' if calibration is None else ''}.mcap"
     cal = () if calibration is None else ("--calibration", calibration)
-    _cli("estimate", log, "-o", est, "--method", "online,smooth", "--sources", "drag", *cal, "--quiet")
+    sets = [a for k, v in (settings or {}).items() for a in ("--set", f"{k}={v if isinstance(v, str) else repr(v)}")]
+    _cli("estimate", log, "-o", est, "--method", "online,smooth", "--sources", "drag", *cal, *sets, "--quiet")
     scores = json.loads(_cli("evaluate", est, "--truth", log, "--json", "--skip", SKIP))
     return {f"factorwind online{suffix}": scores["/wind/estimate"],
             f"factorwind smoothed{suffix}": scores["/wind/smoothed"]}
@@ -332,6 +345,10 @@ def main(argv=None) -> int:
     p.add_argument("--file-only", action="store_true",
                    help="also estimate without the calibration: the vehicle file's nominal drag (RotorPy's own "
                         "coefficients, no translational lift)")
+    p.add_argument("--nominal-priors", action="store_true",
+                   help="the estimator's default force-bias and vertical-force priors instead of the training fit's")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
+                   help="an estimator setting passed to factorwind estimate (repeatable), after the priors")
     args = p.parse_args(argv)
     try:
         import rotorpy  # noqa: F401
@@ -359,7 +376,7 @@ def main(argv=None) -> int:
         from factorwind.flightlog import read_flight
 
         train_logs = [read_flight(workdir / f"{n}.mcap") for n in trains]
-        cal, fit_lines = fit_drag(train_logs, vehicle)
+        cal, fit_lines, priors = fit_drag(train_logs, vehicle)
         cal_path = workdir / "calibration.toml"
         cal.write(cal_path)
         print(f"drag fit on {len(trains)} training flights ({args.train_duration:g} s each); RotorPy's own: "
@@ -367,6 +384,16 @@ def main(argv=None) -> int:
               f"C_D S = {', '.join(f'{2 * quad_params[k] / fr.AIR_DENSITY:.4f}' for k in ('c_Dx', 'c_Dy', 'c_Dz'))} m²,"
               f" plus translational lift k_h = {quad_params['k_h']:g} (not in the model)")
         print("\n".join(fit_lines))
+        if args.nominal_priors:
+            priors = {}
+            print("priors: the estimator's defaults (--nominal-priors)")
+        else:
+            print("priors from the fit: " + ", ".join(f"{k} = {v:.4g}" for k, v in priors.items()))
+        for item in args.settings:
+            name, eq, value = item.partition("=")
+            if not eq:
+                p.error(f"--set: expected NAME=VALUE, got {item!r}")
+            priors[name] = value
         c_d = refit_ukf_drag([flights[n] for n in trains])
         if not args.no_ukf:
             print(f"WindUKF drag refit: c_D = {', '.join(f'{c:.4f}' for c in c_d)} N/(m/s)² "
@@ -376,7 +403,7 @@ def main(argv=None) -> int:
         print("|---|---|---|---|---|---|---|")
         for name in tests:
             f = flights[name]
-            scores = estimate_and_score(workdir / f"{name}.mcap", cal_path, workdir)
+            scores = estimate_and_score(workdir / f"{name}.mcap", cal_path, workdir, settings=priors)
             if args.file_only:
                 scores |= estimate_and_score(workdir / f"{name}.mcap", None, workdir, " (file only)")
             if not args.no_ukf:
