@@ -79,10 +79,12 @@ def held_drag_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle
     return drag_parameter_covariance(wind, inputs, vehicle, np.diag(sig**2))
 
 
-def _missing_variance(state: CalibrationState) -> np.ndarray:
-    """Per component: prior σ² − posterior σ² where undetermined (at least 0), else 0."""
+def _missing_variance(state: CalibrationState) -> tuple[np.ndarray, np.ndarray]:
+    """Per component: prior σ² − posterior σ² where undetermined (at least 0), else 0; and which components are
+    undetermined (a component with no prior σ is pinned, not undetermined)."""
     prior, post = np.asarray(state.prior_sigma, dtype=float), np.asarray(state.sigma, dtype=float)
-    return np.where(np.asarray(state.determined, dtype=bool), 0.0, np.maximum(prior**2 - post**2, 0.0))
+    undetermined = ~np.asarray(state.determined, dtype=bool) & (prior > 0)
+    return np.where(undetermined, np.maximum(prior**2 - post**2, 0.0), 0.0), undetermined
 
 
 def undetermined_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle,
@@ -93,16 +95,17 @@ def undetermined_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehi
     out, names = np.zeros((len(wind), 3, 3)), []
     bias = states.get("force_bias")
     if bias is not None:
-        var = _missing_variance(bias)
-        names += [f"force_bias {AXES[i]}" for i in np.flatnonzero(var)]
+        var, undetermined = _missing_variance(bias)
+        names += [f"force_bias {AXES[i]}" for i in np.flatnonzero(undetermined)]
         if var.any():
             out += force_covariance(wind, inputs, vehicle, np.diag(var))
     scale, quad = states.get("drag_scale"), states.get("drag_quadratic")
     if scale is not None and quad is not None:
         parts = (scale, quad)
-        var = np.concatenate([_missing_variance(c) for c in parts])
+        both = [_missing_variance(c) for c in parts]
+        var, undetermined = np.concatenate([b[0] for b in both]), np.concatenate([b[1] for b in both])
         names += [f"{n} {AXES[i % 3]}" for i, n in ((i, ("drag_scale", "drag_quadratic")[i // 3])
-                                                     for i in np.flatnonzero(var))]
+                                                     for i in np.flatnonzero(undetermined))]
         if var.any():
             # at the estimate, but within physical bounds: a negative coefficient (noise around zero) would
             # cancel the drag and make the wind look far less determined than it is

@@ -7,8 +7,10 @@ import pytest
 from synthetic import make_flight
 
 from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
-from factorwind.estimation.calibration_bounds import refused_drag
+from factorwind.estimation.calibration_bounds import refused_drag, undetermined_covariance
 from factorwind.estimation.calibration_report import CalibrationState
+from factorwind.estimation.consider import force_covariance
+from factorwind.estimation.measurements import build_inputs
 from factorwind.vehicle import bundled_vehicle
 
 NOISE = SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01)
@@ -74,3 +76,18 @@ def test_a_drag_scale_beyond_its_bound_is_held_at_the_prior_with_a_note():
                     config=EstimatorConfig(noise=NOISE).with_settings({**base, "calibration.states": ("force_bias",)}))
     np.testing.assert_allclose(s.wind, held.wind)
     assert np.all(s.sigma[5:, :2] > held.sigma[5:, :2])  # the refused parameters' uncertainty is in the σ
+
+
+def test_an_undetermined_state_adds_only_what_the_marginal_lacks_of_its_prior():
+    # the smoother's marginal holds the posterior σ already: prior σ² − posterior σ² is added, not the prior
+    flight = make_flight(HEXA, wind_fn, duration=5.0, seed=3)
+    cfg = EstimatorConfig(noise=NOISE, sources=("drag",))
+    inputs = build_inputs(flight, HEXA, cfg, causal=False)
+    wind = np.tile(wind_fn(np.zeros(1)), (inputs.n_states, 1))
+    prior = [0.1, 0.1, 0.0]
+    none, names = undetermined_covariance(wind, inputs, HEXA, {"force_bias": _state([0, 0, 0], prior, prior)})
+    assert names == ["force_bias x", "force_bias y"] and np.all(none == 0)
+    part, _ = undetermined_covariance(wind, inputs, HEXA, {"force_bias": _state([0, 0, 0], [0.06, 0.08, 0.0], prior)})
+    want = force_covariance(wind, inputs, HEXA, np.diag([0.1**2 - 0.06**2, 0.1**2 - 0.08**2, 0.0]))
+    np.testing.assert_allclose(part, want)
+    assert np.any(part != 0)
