@@ -61,12 +61,16 @@ def test_drag_fit_recovers_known_coefficients_and_per_flight_biases():
     biases = [np.array([0.02, -0.01, 0.0]), np.array([-0.015, 0.03, 0.0])]
     flights = [_synthetic_flight(vehicle, D, area, b, w, seed)
                for seed, (b, w) in enumerate(zip(biases, [np.array([2.0, -1.0, 0.3]), np.zeros(3)], strict=True))]
-    cal, lines = bench.fit_drag(flights, vehicle)
+    cal, lines, priors = bench.fit_drag(flights, vehicle)
     np.testing.assert_allclose(cal.drag_linear, D, atol=2e-7)
     np.testing.assert_allclose(cal.drag_quadratic_area, area, atol=2e-4)
     np.testing.assert_array_equal(cal.force_bias, 0.0)  # a new flight's accelerometer bias is its own
     assert np.all(cal.drag_sigma < 2e-3)
     assert "+0.020 -0.015" in lines[0] and "-0.010 +0.030" in lines[1]
+    # the force-bias prior is the spread of the flights' own biases: RMS over x, y and flights, per mass
+    spread = np.sqrt(np.mean(np.square([0.02, -0.015, -0.01, 0.03])))
+    assert priors["calibration.accel_bias_sigma"] == pytest.approx(spread / vehicle.mass, rel=0.02)
+    assert priors["drag.thrust_sigma_rel"] == pytest.approx(cal.drag_sigma[2] / vehicle.weight)
 
 
 def test_ukf_drag_refit_recovers_quadratic_drag():
