@@ -51,6 +51,10 @@ class WindProcess:
     learn_intensity: bool = setting(False, unit="", check=Check("bool"),
                                     meaning="replace q_horizontal by the maximum-likelihood walk density of the "
                                     "whole flight's drag fixes (recorded flights; reported with its sigma)")
+    learn_window: float | None = setting(None, unit="s", check=_POS_OR_NONE,
+                                         meaning="if set, each interval's horizontal walk density is the "
+                                         "maximum-likelihood one over the drag fixes of this trailing window "
+                                         "(causal; recorded flights; q_horizontal where the window cannot tell)")
 
 
 @dataclass(frozen=True)

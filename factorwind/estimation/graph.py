@@ -23,6 +23,7 @@ from factors.wind_process import gauss_markov_factor, random_walk_factor, robust
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.drag_models import DRAG_MODELS, DragKeys
 from factorwind.estimation.inputs import GraphInputs
+from factorwind.estimation.process_intensity import windowed_horizontal
 from factorwind.estimation.symbols import DRAG_PARAMETERS, FORCE_BIAS, POWER_GAIN, WIND, chain_of
 
 if TYPE_CHECKING:
@@ -83,6 +84,12 @@ class GraphBuilder:
         rel = (np.r_[inputs.t_start[0] - inputs.dt, inputs.t_start] - t0) / c.interval
         epoch = np.floor(rel + 1e-9).astype(int)
         self.epoch, self._epoch_before = epoch[1:], int(epoch[0])
+        # the walk density per interval learned over a trailing window (wind.learn_window): only when these
+        # inputs are the whole flight; a block or a streamed interval keeps the set density
+        w = cfg.wind
+        self.walk_q = (windowed_horizontal(inputs, vehicle, w.learn_window, w.q_horizontal)
+                       if w.learn_window is not None and inputs.origin is None and k0 == 0
+                       and inputs.drag is not None else None)
 
     def key(self, k: int) -> int:
         """The wind variable of local state k."""
@@ -152,13 +159,13 @@ class GraphBuilder:
     def process_factors(self, k: int) -> list:
         """The wind process between local states k − 1 and k."""
         w, dt = self.cfg.wind, self.inputs.dt
+        q_h = w.q_horizontal if self.walk_q is None else float(self.walk_q[k])
         if w.gauss_markov_tau is not None:
             return [gauss_markov_factor(self.key(k - 1), self.key(k), dt, w.gauss_markov_tau, w.stationary_sigma,
                                         w.stationary_sigma)]
         if w.huber_k is not None:
-            return robust_random_walk_factors(self.key(k - 1), self.key(k), dt, w.q_horizontal, w.q_vertical,
-                                              w.huber_k)
-        return [random_walk_factor(self.key(k - 1), self.key(k), dt, w.q_horizontal, w.q_vertical)]
+            return robust_random_walk_factors(self.key(k - 1), self.key(k), dt, q_h, w.q_vertical, w.huber_k)
+        return [random_walk_factor(self.key(k - 1), self.key(k), dt, q_h, w.q_vertical)]
 
     def prior(self) -> gtsam.PriorFactorVector:
         """The prior of the first wind state."""

@@ -78,24 +78,53 @@ def interval_winds(inputs: GraphInputs, vehicle: Vehicle) -> tuple[np.ndarray, n
     return inputs.t_mid[np.array(idx)], np.array(z), np.array(R)
 
 
-def log_likelihood(t: np.ndarray, z: np.ndarray, R: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """(G,) log p(z | q) of the horizontal fixes z (n,2), R (n,2,2) at times t (n,) under a random walk of
-    each density in ``q`` (G,) m/s/√s; the first fix starts the filter."""
+def step_log_likelihoods(t: np.ndarray, z: np.ndarray, R: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(n, G) the log density of each horizontal fix z (n,2), R (n,2,2) at times t (n,) given the fixes before
+    it, under a random walk of each density in ``q`` (G,) m/s/√s (the Kalman filter's innovations); the first
+    fix starts the filter (row 0 is zero)."""
     q2 = np.asarray(q, dtype=float) ** 2
     G, eye = len(q2), np.eye(2)
     x = np.tile(z[0], (G, 1))
     P = np.tile(R[0], (G, 1, 1))
-    ll = np.zeros(G)
+    out = np.zeros((len(t), G))
     for k in range(1, len(t)):
         P = P + (q2 * (t[k] - t[k - 1]))[:, None, None] * eye
         S = P + R[k]
         y = z[k] - x
         Sinv = np.linalg.inv(S)
-        ll -= 0.5 * (np.einsum("gi,gij,gj->g", y, Sinv, y) + np.log(np.linalg.det(S)) + 2 * np.log(2 * np.pi))
+        out[k] = -0.5 * (np.einsum("gi,gij,gj->g", y, Sinv, y) + np.log(np.linalg.det(S)) + 2 * np.log(2 * np.pi))
         K = P @ Sinv
         x = x + np.einsum("gij,gj->gi", K, y)
         P = P - K @ P
-    return ll
+    return out
+
+
+def log_likelihood(t: np.ndarray, z: np.ndarray, R: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(G,) log p(z | q) of the horizontal fixes z (n,2), R (n,2,2) at times t (n,) under a random walk of
+    each density in ``q`` (G,) m/s/√s; the first fix starts the filter."""
+    return step_log_likelihoods(t, z, R, q).sum(axis=0)
+
+
+def windowed_horizontal(inputs: GraphInputs, vehicle: Vehicle, window: float, fallback: float,
+                        grid: np.ndarray = Q_GRID, min_fixes: int = 25) -> np.ndarray:
+    """(K,) m/s/√s per interval: the maximum-likelihood walk density over the drag fixes of the trailing
+    ``window`` (s) up to and including the interval's own (causal: what an estimator in the air has).
+
+    The window's log-likelihood is the sum of its fixes' innovation terms, each given every fix before it
+    (the prediction-error decomposition, so one filter pass serves every window).  ``fallback`` where the
+    window holds fewer than ``min_fixes`` fixes or its maximum is at the grid's upper end (not resolved).
+    """
+    K = len(inputs.t_mid)
+    t, z, R = interval_winds(inputs, vehicle)
+    if len(t) < min_fixes:
+        return np.full(K, float(fallback))
+    terms = step_log_likelihoods(t, z[:, :2], R[:, :2, :2], grid * MEAN_FACTOR)
+    total = np.vstack([np.zeros(len(grid)), np.cumsum(terms, axis=0)])
+    hi = np.searchsorted(t, inputs.t_mid, side="right")
+    lo = np.searchsorted(t, inputs.t_mid - window, side="right")
+    best = np.argmax(total[hi] - total[lo], axis=1)
+    usable = (hi - lo >= min_fixes) & (best < len(grid) - 1)
+    return np.where(usable, grid[best], float(fallback))
 
 
 def learn_horizontal(inputs: GraphInputs, vehicle: Vehicle, grid: np.ndarray = Q_GRID) -> LearnedIntensity | None:
