@@ -41,7 +41,7 @@ def seed_list(text: str) -> list[int]:
 
 
 def _run(job):
-    seed, cal_path, fm_drift = job
+    seed, cal_path, fm_drift, settings = job
     from factorwind.calibration import load_calibration
     from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
     from factorwind.evaluation import metrics
@@ -50,7 +50,7 @@ def _run(job):
     flight = simulate("paper-validation", seed=seed, mismatch=Mismatch(fm_drift=fm_drift)).flight()
     cal = load_calibration(cal_path)
     cfg = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))).with_settings(
-        cal.config_changes())
+        cal.config_changes()).with_settings(settings)
     out = {"seed": seed}
     for method in ("online", "smooth"):
         s = estimate(flight, method=method, config=cfg, calibration=cal)
@@ -67,7 +67,18 @@ def main() -> None:
                     help="validation seeds, e.g. 2-22 or 2,3,4 (default 2-22)")
     ap.add_argument("--fm-drift", type=float, default=0.03, help="simulator's figure-of-merit drift σ (default 0.03)")
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
+                    help="an estimator setting by dotted name, a number (repeatable), e.g. wind.learn_window=10")
     args = ap.parse_args()
+    settings = {}
+    for item in args.settings:
+        name, eq, value = item.partition("=")
+        try:
+            settings[name] = float(value) if eq else None
+        except ValueError:
+            settings[name] = None
+        if settings[name] is None:
+            ap.error(f"--set: expected NAME=NUMBER, got {item!r}")
     if not args.fm_drift >= 0:
         ap.error(f"--fm-drift: expected a number >= 0, got {args.fm_drift}")
 
@@ -86,12 +97,12 @@ def main() -> None:
     cal_path = tmp / "cal.toml"
     cal.write(cal_path)
     seeds = args.seeds
-    jobs = [(s, str(cal_path), args.fm_drift) for s in seeds]
+    jobs = [(s, str(cal_path), args.fm_drift, settings) for s in seeds]
     with mp.get_context("spawn").Pool(max(1, args.workers)) as pool:
         rows = sorted(pool.map(_run, jobs), key=lambda r: r["seed"])
 
     print(f"paper-validation, 160 s, figure-of-merit drift {args.fm_drift:g}; calibration: paper-training seed 7, "
-          "600 s")
+          "600 s" + "".join(f"; {k} = {v:g}" for k, v in settings.items()))
     print(cal_note + "\n")
     print("| seed | online horiz. | online vert. | online 2σ N/E/D | online NEES h | smooth horiz. | smooth vert. | "
           "smooth 2σ N/E/D | smooth NEES h |\n|---|---|---|---|---|---|---|---|---|")
