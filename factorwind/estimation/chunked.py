@@ -9,10 +9,9 @@ on the whole flight: the wind-state grid starts where the whole flight's would
 data end); blocks of ``block_seconds`` of intervals are built with
 :func:`~factorwind.estimation.measurements.build_inputs` from the samples since
 ``history`` s before the block, and go one state at a time into one persistent
-iSAM2 fixed-lag smoother.  The causal filters (second-order Butterworth, decay
-rate 2π f_c / √2) start again at each window; ``history`` (default
-8 / f_c of the lowest cutoff, at least 1.5 s) is long enough for their start
-to decay below 1e-15 of the signal before the block's first sample, and the
+iSAM2 fixed-lag smoother.  The causal filters (second-order Butterworth, decay rate 2π f_c / √2) start
+again at each window; ``history`` (default 8 / f_c of the lowest cutoff, at least 1.5 s) is long enough for
+their start to decay below 1e-15 of the signal before the block's first sample, and the
 samples are binned as the whole flight's grid bins them, which leaves the
 estimates equal to the whole-flight run's to well below their printed
 precision (``tests/factorwind/estimation/test_chunked.py``).  The
@@ -171,7 +170,7 @@ class ChunkedOnline:
         self.t0: float | None = None
         self.k = 0
         self.epoch = 0  # the calibration epoch of the newest state
-        self.result = _Result()
+        self.result, self.held = _Result(), None  # held: the considered covariance of the last interval
 
     def _thrust(self) -> str:
         return "esc" if "esc" in self.window.series or "collective_thrust" not in self.window.series \
@@ -226,9 +225,10 @@ class ChunkedOnline:
                 r.seconds.append(time.perf_counter() - tic)
                 if self.progress is not None:
                     self.progress.update(1)
-            cov, r.considered, r.model = all_considers(wind, cov, inputs, cfg, self.vehicle,
-                                                       calibrated=self.calibration is not None,
-                                                       force_bias_estimated=self.chains.force_bias)
+            full, r.considered, r.model = all_considers(wind, cov, inputs, cfg, self.vehicle,
+                                                        calibrated=self.calibration is not None,
+                                                        force_bias_estimated=self.chains.force_bias, held=self.held)
+            cov, self.held = full, full[-1] - cov[-1]
         except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError
             raise graph_error(exc) from None
         r.t.append(inputs.t_mid)

@@ -132,3 +132,30 @@ def add_considers(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: E
     if extra is not None:
         cov += extra
     return cov, sigmas
+
+
+def over_gaps(extra: np.ndarray, *, causal: bool, held: np.ndarray | None = None) -> np.ndarray:
+    """The considered covariance ``extra`` (K,3,3) carried into the intervals that have none (no measurement).
+
+    A consider parameter is one error for the whole flight; where an interval has no data its wind is the
+    process model's carry of its neighbours', and so is its error.  Causally (online) that is the last
+    covered interval's term (``held``: the one before this block); smoothed, the linear blend of the
+    covered neighbours' terms, an upper bound of the blended estimate's (x ↦ x xᵀ is convex); before the
+    first and after the last covered interval, the nearest one's.  An interval counts as covered when any
+    of its terms is non-zero.
+    """
+    covered = np.any(extra != 0.0, axis=(1, 2))
+    if covered.all() or (not covered.any() and (held is None or not causal)):
+        return extra
+    out, idx = extra.copy(), np.arange(len(extra))
+    if causal:
+        last = np.maximum.accumulate(np.where(covered, idx, -1))
+        gap = ~covered
+        fill_from = last[gap]
+        out[gap] = np.where((fill_from >= 0)[:, None, None], extra[np.maximum(fill_from, 0)],
+                            held if held is not None else 0.0)
+        return out
+    known = np.flatnonzero(covered)
+    for i, j in zip(*np.triu_indices(3), strict=True):
+        out[:, i, j] = out[:, j, i] = np.interp(idx, known, extra[known, i, j])
+    return out

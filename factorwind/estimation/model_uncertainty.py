@@ -33,7 +33,7 @@ import numpy as np
 
 from factors.drag_factor import drag_residual_with_parameters
 from factorwind.estimation.config import EstimatorConfig
-from factorwind.estimation.consider import ConsiderSigmas, add_considers
+from factorwind.estimation.consider import ConsiderSigmas, add_considers, over_gaps
 from factorwind.estimation.drag_models import DRAG_MODELS
 from factorwind.estimation.inputs import GraphInputs
 
@@ -144,11 +144,13 @@ def model_covariance(wind: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig
 
 
 def all_considers(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle, *,
-                  calibrated: bool, force_bias_estimated: bool
+                  calibrated: bool, force_bias_estimated: bool, causal: bool = True, held: np.ndarray | None = None
                   ) -> tuple[np.ndarray, ConsiderSigmas, ModelSigmas | None]:
     """The wind covariance with the vehicle file's model errors (uncalibrated runs only) and then every
-    consider parameter of :mod:`.consider` added; their σ, and the model σ (None: calibrated)."""
-    model, common_gain = None, None
+    consider parameter of :mod:`.consider` added, carried over intervals without data (:func:`.over_gaps`:
+    ``causal`` for online estimates, ``held`` the term of the interval before these); their σ, and the
+    model σ (None: calibrated)."""
+    solved, model, common_gain = cov, None, None
     if not calibrated:
         cfg, from_file = vehicle_settings(cfg, vehicle)
     if applies(cfg, calibrated):
@@ -157,4 +159,4 @@ def all_considers(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: E
         model.from_file = from_file
     cov, sigmas = add_considers(wind, cov, inputs, cfg, vehicle, force_bias_estimated=force_bias_estimated,
                                 common_gain_sigma=common_gain)
-    return cov, sigmas, model
+    return solved + over_gaps(cov - solved, causal=causal, held=held), sigmas, model

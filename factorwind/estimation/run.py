@@ -273,7 +273,7 @@ def estimate(flight: Flight, *, method: str = "online", config: EstimatorConfig 
         solved_cov = cov
         cov, summary.considered, summary.model = all_considers(
             wind, cov, inputs, cfg, vehicle, calibrated=calibration is not None,
-            force_bias_estimated=builder.chains.force_bias)
+            force_bias_estimated=builder.chains.force_bias, causal=method != "smooth")
         if contact is not None:
             widen_by_considers(contact, inputs, cov - solved_cov)
     except RuntimeError as exc:  # GTSAM's C++ exceptions arrive as RuntimeError; the considers are numpy only

@@ -95,6 +95,7 @@ class OnlineEstimator:
         self._undelivered: list[Estimate] = []
         self._power_stream: PowerStream | None = None
         self._period: float | None = None  # the ESC period the power filters were designed for
+        self._held: np.ndarray | None = None  # the considered covariance of the last interval estimated
         self.latest: Estimate | None = None
 
     # -- input -------------------------------------------------------------------------------------
@@ -212,7 +213,8 @@ class OnlineEstimator:
                 part = inputs if j == m else first_intervals(inputs, j)
                 full, _, _ = all_considers(wind[:j], cov[:j], part, cfg, self.vehicle,
                                            calibrated=self.calibration is not None,
-                                           force_bias_estimated=self._chains.force_bias)
+                                           force_bias_estimated=self._chains.force_bias, held=self._held)
+                self._held = full[j - 1] - cov[j - 1]
                 done += [Estimate(float(part.t_mid[i]), wind[i].copy(), full[i]) for i in range(j)]
                 self.latest = done[-1]
                 self._k += j

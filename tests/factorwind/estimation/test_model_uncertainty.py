@@ -107,3 +107,44 @@ def test_a_calibrated_run_ignores_the_vehicle_files_sigma(draggy):
     a = estimate(draggy, method="online", config=cfg, vehicle=HEXA, calibration=cal)
     b = estimate(draggy, method="online", config=cfg, vehicle=stated, calibration=cal)
     np.testing.assert_array_equal(a.covariance, b.covariance)
+
+
+def _without(flight, t0, t1):
+    """``flight`` with no ESC or IMU samples in (t0, t1) s: no measurement there."""
+    import copy
+
+    f = copy.copy(flight)
+    for stream, names in (("esc", ("t", "rotor_speed", "current")), ("imu", ("t", "accel", "gyro"))):
+        s = copy.copy(getattr(flight, stream))
+        keep = ~((s.t > t0) & (s.t < t1))
+        for name in names:
+            setattr(s, name, getattr(s, name)[keep])
+        setattr(f, stream, s)
+    return f
+
+
+def test_over_gaps_holds_causally_and_blends_when_smoothing():
+    from factorwind.estimation.consider import over_gaps
+
+    extra = np.zeros((5, 3, 3))
+    extra[0], extra[3] = np.diag([1.0, 2.0, 3.0]), np.diag([3.0, 4.0, 5.0])
+    held = over_gaps(extra, causal=True)
+    np.testing.assert_allclose(held[1], extra[0])
+    np.testing.assert_allclose(held[2], extra[0])
+    np.testing.assert_allclose(held[4], extra[3])
+    blended = over_gaps(extra, causal=False)
+    np.testing.assert_allclose(blended[1], np.diag([5 / 3, 8 / 3, 11 / 3]))
+    np.testing.assert_allclose(blended[4], extra[3])
+    # a block that starts in a gap carries the previous block's last term
+    np.testing.assert_allclose(over_gaps(np.zeros((2, 3, 3)), causal=True, held=extra[3])[1], extra[3])
+    np.testing.assert_array_equal(over_gaps(extra[[0, 3]], causal=True), extra[[0, 3]])
+
+
+@pytest.mark.parametrize("method", ["online", "smooth"])
+def test_the_model_uncertainty_stays_over_a_gap(draggy, method):
+    # a constant model error moves the wind the process model carries across a gap as much as its
+    # neighbours': the σ there must not fall below theirs when the data stop
+    s = estimate(_without(draggy, 10.0, 13.0), method=method, config=EstimatorConfig(noise=NOISE))
+    last_before = np.flatnonzero(s.t < 9.8)[-1]
+    inside = (s.t > 10.5) & (s.t < 12.5)
+    assert np.min(s.sigma[inside, 0]) >= 0.9 * s.sigma[last_before, 0] > 0.5
