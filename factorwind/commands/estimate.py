@@ -213,16 +213,27 @@ def run(args):
         bar.close()
 
 
-def _run(args, bar):
+def _baselines(methods) -> tuple[str, ...]:
+    """The baseline names, imported only when a method is not the graph's (the baselines pull in scipy)."""
+    from factorwind.estimation import METHODS
+
+    if methods and all(m in METHODS for m in methods):
+        return ()
     from factorwind.baselines.flight import BASELINES
+
+    return tuple(BASELINES)
+
+
+def _run(args, bar):
     from factorwind.estimation import METHODS
     from factorwind.estimation.summary import report_lines
 
     methods = [m.strip() for m in args.method.split(",") if m.strip()]
-    bad = [m for m in methods if m not in METHODS + BASELINES]
+    baseline_names = list(_baselines(methods))
+    bad = [m for m in methods if m not in list(METHODS) + baseline_names]
     if bad or not methods:
         raise FactorwindError(
-            f"--method: expected some of {list(METHODS + BASELINES)}, got {args.method!r}")
+            f"--method: expected some of {list(METHODS) + baseline_names}, got {args.method!r}")
     for option, path in (("-o", args.output), ("--csv", args.csv)):
         if path and Path(path).resolve() == Path(args.flight).resolve():
             raise FactorwindError(f"{path} ({option}): the output would overwrite the input flight")
@@ -241,7 +252,6 @@ def _run(args, bar):
 
 def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
     """Run every method and write the estimates to the temporaries ``mcap`` and ``csv`` (or None)."""
-    from factorwind.baselines.flight import BASELINES, TOPIC_PREFIX, check_baseline, run_baseline
     from factorwind.estimation import METHODS, estimate
     from factorwind.estimation.output import write_csv, write_estimates
     from factorwind.flightlog import TOPICS
@@ -254,7 +264,9 @@ def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
                                     force_source=args.force_source, where=args.flight)
     args.sources = ",".join(choice.sources)
     calibration, config = _calibration_and_config(args, flight, vehicle, methods, sources_given)
-    baselines = [m for m in methods if m in BASELINES]
+    baselines = [m for m in methods if m not in METHODS]
+    if baselines:
+        from factorwind.baselines.flight import TOPIC_PREFIX, check_baseline
     for m in baselines:
         check_baseline(flight, m, vehicle=vehicle, calibration=calibration)
     unwritable = [TOPIC_PREFIX + m for m in baselines if TOPIC_PREFIX + m not in TOPICS]
@@ -267,7 +279,7 @@ def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
     progress = not args.quiet and sys.stderr.isatty()
     bar.close()  # the estimator's bar takes over
     series = [
-        run_baseline(flight, m, vehicle=vehicle, calibration=calibration) if m in BASELINES
+        _run_baseline(flight, m, vehicle, calibration) if m not in METHODS
         else estimate(flight, method=m, config=config, vehicle=vehicle, calibration=calibration,
                       progress=progress)
         for m in methods]
@@ -278,6 +290,12 @@ def _estimate_and_write(args, methods, mcap, csv, bar) -> list:
     if csv is not None:
         write_csv(csv, series)
     return series
+
+
+def _run_baseline(flight, method, vehicle, calibration):
+    from factorwind.baselines.flight import run_baseline
+
+    return run_baseline(flight, method, vehicle=vehicle, calibration=calibration)
 
 
 # the flight's series a source choice looks at only for being there (select_sources)

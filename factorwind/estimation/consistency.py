@@ -27,7 +27,6 @@ from typing import TYPE_CHECKING
 
 import gtsam
 import numpy as np
-from scipy.stats import chi2
 
 from factors.power_factor import whitened_residual
 from factorwind.estimation.symbols import POWER_GAIN, WIND
@@ -160,6 +159,8 @@ def windowed_test(stats: IntervalStatistics, power: PowerSums | None, width: int
     Drag: χ² / its quantile at ``false_alarm``.  Power, per rotor: the mean e² over the window /
     ``power_gate`` (σ² per sample; see the module's docstring for why not a χ² quantile).
     """
+    from scipy.stats import chi2  # here: scipy.stats takes a second to import and most runs never test
+
     chi, dof = window_sum(stats.chi2, width, causal), window_sum(stats.dof, width, causal)
     with np.errstate(invalid="ignore", divide="ignore"):
         gate = np.where(dof > 0, chi2.isf(false_alarm, np.maximum(dof, 1)), np.nan)

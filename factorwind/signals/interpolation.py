@@ -1,11 +1,14 @@
-"""The pose at other sensors' times: linear for vectors, slerp for attitude."""
+"""The pose at other sensors' times: linear for vectors, slerp for attitude.
+
+Pure numpy (no scipy): the estimator's whole process imports what it runs, and the attitude is
+interpolated only at the requested times, not over every pose sample.
+"""
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 
 class PoseAt(NamedTuple):
@@ -34,6 +37,51 @@ def gap_mask(t_src, t, max_gap):
     return inside & ((t_src[j] - t_src[j - 1]) <= max_gap)
 
 
+def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b of (..., 4) quaternions [w, x, y, z]."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+
+def quaternion_matrices(q: np.ndarray) -> np.ndarray:
+    """(N,3,3) rotation matrices of unit quaternions ``q`` (N,4) [w, x, y, z] (body → NED for a pose)."""
+    w, x, y, z = q.T
+    out = np.empty((len(q), 3, 3))
+    out[:, 0, 0] = w * w + x * x - y * y - z * z
+    out[:, 0, 1] = 2 * (x * y - z * w)
+    out[:, 0, 2] = 2 * (x * z + y * w)
+    out[:, 1, 0] = 2 * (x * y + z * w)
+    out[:, 1, 1] = w * w - x * x + y * y - z * z
+    out[:, 1, 2] = 2 * (y * z - x * w)
+    out[:, 2, 0] = 2 * (x * z - y * w)
+    out[:, 2, 1] = 2 * (y * z + x * w)
+    out[:, 2, 2] = w * w - x * x - y * y + z * z
+    return out
+
+
+def slerp_matrices(t_src: np.ndarray, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Attitude at times ``t`` (inside [t_src[0], t_src[-1]]) as (N,3,3) matrices, by spherical linear
+    interpolation of the quaternions ``q`` (M,4) [w, x, y, z] at ``t_src`` (M,) s along the shorter arc."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    j = np.clip(np.searchsorted(t_src, t) - 1, 0, len(t_src) - 2)  # t in (t_src[j], t_src[j+1]]
+    q0, q1 = q[j], q[j + 1]
+    rel = _quat_multiply(q0 * [1.0, -1.0, -1.0, -1.0], q1)  # q0⁻¹ ⊗ q1
+    rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)  # the shorter arc: rotation angle in [0, π]
+    s = np.linalg.norm(rel[:, 1:], axis=1)
+    angle = 2.0 * np.arctan2(s, rel[:, 0])
+    alpha = (t - t_src[j]) / (t_src[j + 1] - t_src[j])
+    half = 0.5 * alpha * angle
+    # sin(α θ/2) / sin(θ/2) times the axis' sin(θ/2)-scaled components; α for a vanishing angle
+    scale = np.where(s > 1e-12, np.sin(half) / np.where(s > 1e-12, s, 1.0), alpha)
+    step = np.concatenate([np.cos(half)[:, None], rel[:, 1:] * scale[:, None]], axis=1)
+    return quaternion_matrices(_quat_multiply(q0, step))
+
+
 def pose_at(pose, t, *, gyro_t=None, gyro=None, max_gap=0.1) -> PoseAt:
     """Interpolate a flight-log ``Pose`` to times ``t`` (s, same clock).
 
@@ -45,9 +93,7 @@ def pose_at(pose, t, *, gyro_t=None, gyro=None, max_gap=0.1) -> PoseAt:
     """
     t = np.asarray(t, dtype=float)
     tc = np.clip(t, pose.t[0], pose.t[-1])
-    # orientation is [w, x, y, z]; scipy wants scalar-last unless told otherwise
-    rot = Rotation.from_quat(pose.orientation, scalar_first=True)
-    R_bn = Slerp(pose.t, rot)(tc).as_matrix()
+    R_bn = slerp_matrices(pose.t, pose.orientation, tc)  # orientation is [w, x, y, z]
     if pose.angular_velocity is not None:
         omega = _interp_columns(pose.t, pose.angular_velocity, tc)
     elif gyro is not None:

@@ -5,13 +5,14 @@ the derivative is low-passed: online (``causal=True``) with a second-order
 Butterworth filter applied forward only (it delays ϖ̇ by about
 1/(2π f_c)·√2); offline with the same filter forward and backward
 (zero phase).  Segments separated by a gap are filtered separately so a gap
-never rings into its neighbours.
+never rings into its neighbours.  The filters are :mod:`.butterworth`'s (scipy.signal's, compiled).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import butter, lfilter, lfilter_zi, sosfiltfilt
+
+from factorwind.signals.butterworth import causal_lowpass, zero_phase_lowpass
 
 
 def _segments(t, max_gap):
@@ -33,11 +34,9 @@ def rotor_acceleration(t, omega, *, causal: bool, cutoff_hz: float = 8.0, max_ga
         fs = 1.0 / np.median(np.diff(tt))
         wn = min(cutoff_hz / (fs / 2), 0.99)
         if causal:
-            b, a = butter(2, wn)
-            zi = lfilter_zi(b, a)[:, None] * d[:1]
-            out[idx] = lfilter(b, a, d, axis=0, zi=zi)[0]
+            out[idx] = causal_lowpass(d, wn)
         elif len(idx) > 15:
-            out[idx] = sosfiltfilt(butter(2, wn, output="sos"), d, axis=0)
+            out[idx] = zero_phase_lowpass(d, wn)
         else:
             out[idx] = d
     return out
@@ -74,10 +73,5 @@ def lowpass(t, x, *, causal: bool, cutoff_hz: float, max_gap: float = 0.1):
         wn = cutoff_hz / (fs / 2)
         if wn >= 1.0:
             continue
-        if causal:
-            b, a = butter(2, wn)
-            zi = lfilter_zi(b, a).reshape((-1,) + (1,) * (x.ndim - 1)) * x[idx[0]]
-            out[idx] = lfilter(b, a, x[idx], axis=0, zi=zi)[0]
-        else:
-            out[idx] = sosfiltfilt(butter(2, wn, output="sos"), x[idx], axis=0)
+        out[idx] = causal_lowpass(x[idx], wn) if causal else zero_phase_lowpass(x[idx], wn)
     return out

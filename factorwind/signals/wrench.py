@@ -8,7 +8,6 @@ rotor k is −spin_k ρ D⁵ C_Q ϖ² along its axis.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import lfilter
 
 from factors.momentum import hover_thrust
 
@@ -51,6 +50,8 @@ def external_force_observer(t, accel_body, control_force, mass, gain):
     dt = np.diff(t, prepend=t[0])
     if len(t) > 2 and np.ptp(dt[1:]) <= 1e-9 * max(dt[1], 1e-12):
         # uniform sampling: the same recursion as one IIR filter call
+        from scipy.signal import lfilter  # here: the estimator imports this module, not the observer
+
         a = 1.0 - np.exp(-gain * dt[1])
         out, _ = lfilter([a], [1.0, a - 1.0], u, axis=0, zi=(1.0 - a) * u[:1])
         return out
