@@ -99,26 +99,32 @@ class FactorHealth:
 
 
 @njit(cache=True)
+def _power_at(j, W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh):
+    """Measurement j of :func:`_power_kernel` (also the factor kernel's first half)."""
+    v0 = motion[j, 0] - (W2R[j, 0, 0] * wind[0] + W2R[j, 0, 1] * wind[1] + W2R[j, 0, 2] * wind[2])
+    v1 = motion[j, 1] - (W2R[j, 1, 0] * wind[0] + W2R[j, 1, 1] * wind[1] + W2R[j, 1, 2] * wind[2])
+    vc = motion[j, 2] - (W2R[j, 2, 0] * wind[0] + W2R[j, 2, 1] * wind[1] + W2R[j, 2, 2] * wind[2])
+    vxy2 = v0 * v0 + v1 * v1
+    vxy = math.sqrt(vxy2)
+    vi = solve_scalar(v_h[j], vxy, vc, v_i[j])
+    v_i[j] = vi
+    k = 2.0 * rho * area[j] * v_h[j] * v_h[j]
+    p[j] = k * (vi + vc)
+    d_vxy2, d_vc, d_vh = derivatives_scalar(v_h[j], vxy2, vc, vi)
+    dp_dvh[j] = k * d_vh + 4.0 * rho * area[j] * v_h[j] * (vi + vc)
+    g0 = k * 2.0 * v0 * d_vxy2
+    g1 = k * 2.0 * v1 * d_vxy2
+    g2 = k * (d_vc + 1.0)
+    for i in range(3):
+        J[j, i] = -(g0 * W2R[j, 0, i] + g1 * W2R[j, 1, i] + g2 * W2R[j, 2, i])
+    state[j] = state_scalar(v_h[j], vxy, vc, vi)
+
+
+@njit(cache=True)
 def _power_kernel(W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh):
     """Modelled power, its wind Jacobian, ∂P/∂v_h and operating state per measurement (in place)."""
     for j in range(len(v_h)):
-        v0 = motion[j, 0] - (W2R[j, 0, 0] * wind[0] + W2R[j, 0, 1] * wind[1] + W2R[j, 0, 2] * wind[2])
-        v1 = motion[j, 1] - (W2R[j, 1, 0] * wind[0] + W2R[j, 1, 1] * wind[1] + W2R[j, 1, 2] * wind[2])
-        vc = motion[j, 2] - (W2R[j, 2, 0] * wind[0] + W2R[j, 2, 1] * wind[1] + W2R[j, 2, 2] * wind[2])
-        vxy2 = v0 * v0 + v1 * v1
-        vxy = math.sqrt(vxy2)
-        vi = solve_scalar(v_h[j], vxy, vc, v_i[j])
-        v_i[j] = vi
-        k = 2.0 * rho * area[j] * v_h[j] * v_h[j]
-        p[j] = k * (vi + vc)
-        d_vxy2, d_vc, d_vh = derivatives_scalar(v_h[j], vxy2, vc, vi)
-        dp_dvh[j] = k * d_vh + 4.0 * rho * area[j] * v_h[j] * (vi + vc)
-        g0 = k * 2.0 * v0 * d_vxy2
-        g1 = k * 2.0 * v1 * d_vxy2
-        g2 = k * (d_vc + 1.0)
-        for i in range(3):
-            J[j, i] = -(g0 * W2R[j, 0, i] + g1 * W2R[j, 1, i] + g2 * W2R[j, 2, i])
-        state[j] = state_scalar(v_h[j], vxy, vc, vi)
+        _power_at(j, W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh)
 
 
 def evaluate_power(block: PowerBlock, wind: np.ndarray, *, horizontal_ref: np.ndarray | None = None,
@@ -195,24 +201,32 @@ def _whitened(block, wind, gain, operating, v_i):
 
 
 @njit(cache=True)
+def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
+               vrs_weight, huber_k, rotor, e, H, Hg):
+    """Measurement j of :func:`_whiten_kernel` (also the factor kernel's second half)."""
+    sigma = sigma_fixed[j]
+    if split:
+        d = speed_meas[j] - g[j] * dp_dvh[j] * vh_speed[j]
+        sigma = math.sqrt(sigma_rest[j] ** 2 + d * d)
+    ej = (g[j] * p[j] - p_meas[j]) / sigma
+    w = 1.0 if active[j] else vrs_weight
+    if huber_k > 0.0 and abs(ej) > huber_k:
+        w *= huber_k / abs(ej)
+    s = math.sqrt(w)
+    e[j] = ej * s
+    for i in range(3):
+        H[j, i] = g[j] * J[j, i] / sigma * s
+    if Hg.shape[1] > 0:  # with a gain variable (rotor indices index its columns)
+        Hg[j, rotor[j]] = p[j] / sigma * s
+
+
+@njit(cache=True)
 def _whiten_kernel(p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
                    vrs_weight, huber_k, rotor, e, H, Hg):
     """Residual (g P − P_meas)/σ with per-rotor weights (operating state, Huber), in place."""
     for j in range(len(p)):
-        sigma = sigma_fixed[j]
-        if split:
-            d = speed_meas[j] - g[j] * dp_dvh[j] * vh_speed[j]
-            sigma = math.sqrt(sigma_rest[j] ** 2 + d * d)
-        ej = (g[j] * p[j] - p_meas[j]) / sigma
-        w = 1.0 if active[j] else vrs_weight
-        if huber_k > 0.0 and abs(ej) > huber_k:
-            w *= huber_k / abs(ej)
-        s = math.sqrt(w)
-        e[j] = ej * s
-        for i in range(3):
-            H[j, i] = g[j] * J[j, i] / sigma * s
-        if Hg.shape[1] > 0:  # with a gain variable (rotor indices index its columns)
-            Hg[j, rotor[j]] = p[j] / sigma * s
+        _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
+                   vrs_weight, huber_k, rotor, e, H, Hg)
 
 
 def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None = None, *,
@@ -227,25 +241,82 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
     """
     m = len(block)
     keys = [key] if gain_key is None else [key, gain_key]
-    warm = [None if operating is None else operating.v_i]
+    evaluate = _FactorEvaluation(block, operating)
 
     def error(this, values, jacobians):
-        try:
-            gain = None if gain_key is None else values.atVector(gain_key)
-            e, H, Hs, warm[0] = _whitened(block, values.atVector(key), gain, operating, warm[0])
-            if not math.isfinite(e.sum() + H.sum()):
-                raise FloatingPointError
-        except Exception:  # a callback must never raise (gtsam-notes.md)
+        gain = None if gain_key is None else values.atVector(gain_key)
+        out = evaluate(values.atVector(key), gain)
+        if out is None:  # a callback must never raise (gtsam-notes.md)
             if health is not None:
                 health.failures += 1
-            e, H, Hs = np.zeros(m), np.zeros((m, 3)), np.zeros((m, n_rotors))
+            out = np.zeros(m), np.zeros((m, 3)), np.zeros((m, n_rotors))
         if jacobians is not None:
-            jacobians[0] = H
+            jacobians[0] = out[1]
             if gain_key is not None:
-                jacobians[1] = Hs
-        return e
+                jacobians[1] = out[2]
+        return out[0]
 
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(m), keys, error)
+
+
+class _FactorEvaluation:
+    """:func:`_whitened` for one factor in one compiled call: the block's arrays bound once, the warm start
+    of the induced velocities kept in place (the same numbers, bit for bit, at a fraction of the calls)."""
+
+    def __init__(self, block: PowerBlock, operating: OperatingPoint | None) -> None:
+        m = len(block)
+        split = block.sigma_rest is not None
+        b = block
+        self.rotor_max = -1 if b.rotor is None or not m else int(b.rotor.max())
+        self.has_rotor = b.rotor is not None
+        ref = None if operating is None else operating.horizontal_ref
+        self.args = (b.world_to_rotor, b.rotor_motion, b.v_h, b.area, b.rho,
+                     np.zeros(m) if operating is None else np.array(operating.v_i, dtype=float),
+                     b.horizontal, np.zeros(2) if ref is None else np.asarray(ref, dtype=float), b.p_meas, b.sigma,
+                     b.sigma_rest if split else b.sigma, b.speed_meas if split else b.sigma,
+                     b.vh_speed if split else b.sigma, split)
+        self.tail = (np.zeros(m, dtype=np.int64) if b.rotor is None else b.rotor,
+                     np.zeros(m, dtype=np.bool_) if operating is None else operating.active, operating is not None,
+                     b.vrs_weight, -1.0 if b.huber_k is None else b.huber_k)
+        self.m = m
+
+    def __call__(self, wind: np.ndarray, gain: np.ndarray | None):
+        """(e (m,), H (m,3), Hg (m,n) or None) at ``wind`` and ``gain``; None where the evaluation fails."""
+        n = 0 if gain is None else len(gain)
+        if n and (not self.has_rotor or self.rotor_max >= n):
+            return None  # the power-gain vector is shorter than the block's rotor indices
+        m = self.m
+        e, H, Hg = np.empty(m), np.empty((m, 3)), np.zeros((m, n))
+        g = np.ones(0) if gain is None else np.asarray(gain, dtype=float)
+        total = _factor_kernel(*self.args, np.asarray(wind, dtype=float), g, n > 0, *self.tail, e, H, Hg)
+        if not math.isfinite(total):
+            return None
+        return e, H, (Hg if gain is not None else None)
+
+
+@njit(cache=True)
+def _factor_kernel(W2R, motion, v_h, area, rho, v_i, horizontal, href, p_meas, sigma_fixed, sigma_rest, speed_meas,
+                   vh_speed, split, wind, gain, has_gain, rotor, active_in, frozen, vrs_weight, huber_k, e, H, Hg):
+    """:func:`evaluate_power` then :func:`_whiten_kernel`, per measurement; returns Σ e + Σ H (finite or not)."""
+    m = len(v_h)
+    w = np.empty(3)
+    w[0], w[1], w[2] = (wind[0], wind[1], wind[2]) if horizontal else (href[0], href[1], wind[2])
+    p, J, dp_dvh = np.empty(m), np.empty((m, 3)), np.empty(m)
+    state = np.empty(m, dtype=np.int8)
+    g, active = np.ones(m), np.empty(m, dtype=np.bool_)
+    total = 0.0
+    for j in range(m):
+        _power_at(j, W2R, motion, v_h, area, rho, v_i, w, p, J, state, dp_dvh)
+        if not horizontal:
+            J[j, 0] = 0.0
+            J[j, 1] = 0.0
+        if has_gain:
+            g[j] = gain[rotor[j]]
+        active[j] = active_in[j] if frozen else state[j] == NORMAL
+        _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
+                   vrs_weight, huber_k, rotor, e, H, Hg)
+        total += e[j] + H[j, 0] + H[j, 1] + H[j, 2]
+    return total
 
 
 def freeze_states(block: PowerBlock, wind: np.ndarray) -> OperatingPoint:
