@@ -242,10 +242,17 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
     m = len(block)
     keys = [key] if gain_key is None else [key, gain_key]
     evaluate = _FactorEvaluation(block, operating)
+    # GTSAM asks for the error and then the linearisation at the same values (a Gauss–Newton step's line
+    # search, then its next linearisation): the evaluation of the last values is kept for that
+    last: list = [None, None]
 
     def error(this, values, jacobians):
+        wind = values.atVector(key)
         gain = None if gain_key is None else values.atVector(gain_key)
-        out = evaluate(values.atVector(key), gain)
+        point = wind.tobytes() if gain is None else wind.tobytes() + gain.tobytes()
+        if point != last[0]:
+            last[0], last[1] = point, evaluate(wind, gain)
+        out = last[1]
         if out is None:  # a callback must never raise (gtsam-notes.md)
             if health is not None:
                 health.failures += 1
@@ -257,6 +264,9 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
         return out[0]
 
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(m), keys, error)
+
+
+_NO_GAIN = np.ones(0)
 
 
 class _FactorEvaluation:
@@ -281,14 +291,14 @@ class _FactorEvaluation:
         self.m = m
 
     def __call__(self, wind: np.ndarray, gain: np.ndarray | None):
-        """(e (m,), H (m,3), Hg (m,n) or None) at ``wind`` and ``gain``; None where the evaluation fails."""
+        """(e (m,), H (m,3), Hg (m,n) or None) at ``wind`` (3,) and ``gain`` (n,) or None, float64 arrays (as
+        ``Values.atVector`` gives them); None where the evaluation fails."""
         n = 0 if gain is None else len(gain)
         if n and (not self.has_rotor or self.rotor_max >= n):
             return None  # the power-gain vector is shorter than the block's rotor indices
         m = self.m
         e, H, Hg = np.empty(m), np.empty((m, 3)), np.zeros((m, n))
-        g = np.ones(0) if gain is None else np.asarray(gain, dtype=float)
-        total = _factor_kernel(*self.args, np.asarray(wind, dtype=float), g, n > 0, *self.tail, e, H, Hg)
+        total = _factor_kernel(*self.args, wind, _NO_GAIN if gain is None else gain, n > 0, *self.tail, e, H, Hg)
         if not math.isfinite(total):
             return None
         return e, H, (Hg if gain is not None else None)
