@@ -15,6 +15,8 @@ Newton–Raphson on the bracket ``[0, hi]`` with ``g(hi) ≥ 0`` in normalised
 units ``x = v / v_h``.  Each model is written once as a compiled scalar
 kernel (numba) and exposed as a NumPy ufunc, so the same code broadcasts
 over samples and rotors here and runs inside the factors' batched kernels.
+The ufuncs are built at their first call (numba loads each from its cache
+then), not at import: the estimator's factors call the scalar kernels only.
 """
 
 from __future__ import annotations
@@ -29,6 +31,24 @@ NORMAL = 0
 VORTEX_RING = 1
 WINDMILL = 2
 STATE_NAMES = {NORMAL: "normal working state", VORTEX_RING: "vortex ring state", WINDMILL: "windmill state"}
+
+
+class _LazyUfunc:
+    """A ``numba.vectorize`` ufunc of ``func`` with ``signatures``, built at its first call."""
+
+    def __init__(self, signatures: list, func) -> None:
+        self.signatures, self.func, self.ufunc = signatures, func, None
+        self.__doc__, self.__name__ = func.__doc__, func.__name__
+
+    def __call__(self, *args):
+        if self.ufunc is None:
+            self.ufunc = vectorize(self.signatures, cache=True)(self.func)
+        return self.ufunc(*args)
+
+
+def _lazy_vectorize(signatures: list):
+    return lambda func: _LazyUfunc(signatures, func)
+
 
 _MAX_ITER = 60
 _RTOL = 1e-14
@@ -87,7 +107,7 @@ def solve_scalar(v_h: float, v_xy: float, v_c: float, initial: float) -> float:
     return x * v_h
 
 
-@vectorize([float64(float64, float64, float64, float64)], cache=True)
+@_lazy_vectorize([float64(float64, float64, float64, float64)])
 def _induced_velocity_ufunc(v_h, v_xy, v_c, initial):
     return solve_scalar(v_h, v_xy, v_c, initial)
 
@@ -164,17 +184,17 @@ def derivatives_scalar(v_h: float, v_xy2: float, v_c: float, v: float) -> tuple[
     return -(v * v) / g_v, -(2.0 * v * v * (v + v_c)) / g_v, 4.0 * v_h**3 / g_v
 
 
-@vectorize([float64(float64, float64, float64, float64)], cache=True)
+@_lazy_vectorize([float64(float64, float64, float64, float64)])
 def _d_vxy2_ufunc(v_h, v_xy2, v_c, v):
     return derivatives_scalar(v_h, v_xy2, v_c, v)[0]
 
 
-@vectorize([float64(float64, float64, float64, float64)], cache=True)
+@_lazy_vectorize([float64(float64, float64, float64, float64)])
 def _d_vc_ufunc(v_h, v_xy2, v_c, v):
     return derivatives_scalar(v_h, v_xy2, v_c, v)[1]
 
 
-@vectorize([float64(float64, float64, float64, float64)], cache=True)
+@_lazy_vectorize([float64(float64, float64, float64, float64)])
 def _d_vh_ufunc(v_h, v_xy2, v_c, v):
     return derivatives_scalar(v_h, v_xy2, v_c, v)[2]
 
@@ -241,7 +261,7 @@ def state_scalar(v_h: float, v_xy: float, v_c: float, v_i: float) -> int:
     return NORMAL
 
 
-@vectorize([int8(float64, float64, float64, float64)], cache=True)
+@_lazy_vectorize([int8(float64, float64, float64, float64)])
 def _state_ufunc(v_h, v_xy, v_c, v_i):
     return state_scalar(v_h, v_xy, v_c, v_i)
 
