@@ -21,6 +21,8 @@ C++ factors (``BetweenFactorVector``, ``JacobianFactor``).
 
 from __future__ import annotations
 
+import functools
+
 import gtsam
 import numpy as np
 
@@ -47,14 +49,24 @@ def robust_random_walk_factors(key_a: int, key_b: int, dt: float, q_horizontal: 
     Each is a 3-vector ``BetweenFactorVector`` (C++) whose other components
     get σ × 1e6, so it carries only its own part of the step.
     """
+    return [gtsam.BetweenFactorVector(key_a, key_b, _ZERO3, noise)
+            for noise in _robust_step_noises(float(dt), float(q_horizontal), float(q_vertical), float(huber_k))]
+
+
+_ZERO3 = np.zeros(3)
+
+
+@functools.lru_cache(maxsize=16)
+def _robust_step_noises(dt: float, q_horizontal: float, q_vertical: float, huber_k: float) -> tuple:
+    """The (horizontal, vertical) noise models of :func:`robust_random_walk_factors` (immutable in GTSAM, so
+    every step of a run shares one pair)."""
     sig = random_walk_sigmas(dt, q_horizontal, q_vertical)
-    huber = gtsam.noiseModel.mEstimator.Huber.Create(float(huber_k))
+    huber = gtsam.noiseModel.mEstimator.Huber.Create(huber_k)
     out = []
     for keep in (np.array([1.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])):
         part = np.where(keep > 0, sig, sig * _FREE)
-        noise = gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Diagonal.Sigmas(part))
-        out.append(gtsam.BetweenFactorVector(key_a, key_b, np.zeros(3), noise))
-    return out
+        out.append(gtsam.noiseModel.Robust.Create(huber, gtsam.noiseModel.Diagonal.Sigmas(part)))
+    return tuple(out)
 
 
 def gauss_markov_factor(key_a: int, key_b: int, dt: float, tau: float, sigma_horizontal: float, sigma_vertical: float,
