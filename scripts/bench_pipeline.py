@@ -19,6 +19,13 @@ Durations are minutes.  Prints one markdown table row per (duration,
 encoding, step) as it goes; with ``--repeat N`` each step runs N times and
 the row is the run with the least wall time (the first run after an install
 also compiles and caches numba kernels; the others show the steady state).
+
+``--against DIR`` runs every step also on another source tree of factorwind
+(e.g. ``git archive REV | tar -x -C DIR``), the two trees' runs alternating,
+so that a busy machine slows both alike; each step then prints a row per tree
+and the ratio of their CPU times (this tree's over DIR's):
+
+    python scripts/bench_pipeline.py --durations 5 18 --steps read online smooth --against /tmp/base --repeat 2
 """
 
 from __future__ import annotations
@@ -40,11 +47,11 @@ _READ = (
 )
 
 
-def run_measured(argv: list[str], env: dict[str, str]) -> tuple[float, float, float, str]:
-    """Run ``argv`` to the end: (wall s, CPU s, peak RSS MB, stderr); raises on a non-zero exit."""
+def run_measured(argv: list[str], env: dict[str, str], cwd: Path = ROOT) -> tuple[float, float, float, str]:
+    """Run ``argv`` in ``cwd`` to the end: (wall s, CPU s, peak RSS MB, stderr); raises on a non-zero exit."""
     start = time.perf_counter()
     with tempfile.TemporaryFile() as err:
-        process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, env=env, cwd=ROOT)
+        process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, env=env, cwd=cwd)
         _, status, usage = os.wait4(process.pid, 0)
         process.returncode = os.waitstatus_to_exitcode(status)
         wall = time.perf_counter() - start
@@ -88,6 +95,18 @@ def step_argv(step: str, flight: Path, out: Path) -> list[str]:
     raise ValueError(step)
 
 
+def _tree_env(tree: Path) -> dict[str, str]:
+    """The environment that imports factorwind from ``tree`` (run with ``cwd=tree``: ``-m`` puts it first)."""
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(tree), os.environ.get("PYTHONPATH")])))
+
+
+def _row(minutes: float, encoding: str, flight: Path, step: str, run: tuple, note: str) -> str:
+    wall, cpu, rss, err = run
+    read = next((line for line in err.splitlines() if line.startswith("read ")), "")
+    return (f"| {minutes:g} | {encoding} | {flight.stat().st_size / 1e6:.1f} | {step} | {wall:.2f} | {cpu:.2f} | "
+            f"{minutes * 60 / wall:.0f} | {rss:.0f} | {'; '.join(filter(None, [read, note]))} |")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--durations", type=float, nargs="+", default=[1, 5, 18, 60], metavar="MIN",
@@ -99,23 +118,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=1, help="runs per step; the fastest is reported (default 1)")
     parser.add_argument("--workdir", type=Path, default=Path(tempfile.gettempdir()) / "factorwind-bench-pipeline",
                         help="where the flights and outputs go (flights are reused)")
+    parser.add_argument("--against", type=Path, default=None, metavar="DIR",
+                        help="another factorwind source tree to run every step on as well, alternating")
     args = parser.parse_args(argv)
     args.workdir.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+    trees = [("this", ROOT)] + ([("against", args.against.resolve())] if args.against else [])
     print("| flight [min] | encoding | MCAP [MB] | step | wall [s] | CPU [s] | real-time factor | peak RSS [MB] "
           "| note |")
     print("|---|---|---|---|---|---|---|---|---|")
     for minutes in args.durations:
         for encoding in args.encoding:
-            flight = flight_file(args.workdir, minutes, args.seed, encoding, env)
-            out = args.workdir / f"{flight.stem}-out"
-            out.mkdir(exist_ok=True)
+            flight = flight_file(args.workdir, minutes, args.seed, encoding, _tree_env(ROOT))
             for step in args.steps:
-                runs = [run_measured(step_argv(step, flight, out), env) for _ in range(max(1, args.repeat))]
-                wall, cpu, rss, err = min(runs)
-                note = next((line for line in err.splitlines() if line.startswith("read ")), "")
-                print(f"| {minutes:g} | {encoding} | {flight.stat().st_size / 1e6:.1f} | {step} | {wall:.2f} | "
-                      f"{cpu:.2f} | {minutes * 60 / wall:.0f} | {rss:.0f} | {note} |", flush=True)
+                runs: dict[str, list] = {name: [] for name, _ in trees}
+                for _ in range(max(1, args.repeat)):
+                    for name, tree in trees:
+                        out = args.workdir / f"{flight.stem}-out-{name}"
+                        out.mkdir(exist_ok=True)
+                        runs[name].append(run_measured(step_argv(step, flight, out), _tree_env(tree), cwd=tree))
+                best = {name: min(r) for name, r in runs.items()}
+                for name, tree in trees:
+                    note = "" if not args.against else f"{name}: {tree}"
+                    if name == "this" and args.against:
+                        note += f"; CPU {best['this'][1] / best['against'][1]:.2f}x against's"
+                    print(_row(minutes, encoding, flight, step, best[name], note), flush=True)
     return 0
 
 
