@@ -78,9 +78,10 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
     safe = np.maximum(counts, 1.0)
 
     def mean(x):
-        out = np.zeros((n_states,) + x.shape[1:])
-        np.add.at(out, k, x[ok])
-        return out / safe.reshape((-1,) + (1,) * (x.ndim - 1))
+        # per column, a bincount sums in sample order as np.add.at does (the same numbers), several times faster
+        flat = x[ok].reshape(len(k), -1)
+        out = np.stack([np.bincount(k, weights=flat[:, c], minlength=n_states) for c in range(flat.shape[1])], axis=1)
+        return out.reshape((n_states,) + x.shape[1:]) / safe.reshape((-1,) + (1,) * (x.ndim - 1))
 
     u, Kbar, cbar = mean(src_force), mean(Kj), mean(cj)
     sigma = np.sqrt(
