@@ -79,7 +79,7 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
 
     def mean(x):
         # per column, a bincount sums in sample order as np.add.at does (the same numbers), several times faster
-        flat = x[ok].reshape(len(k), -1)
+        flat = x[ok].reshape(len(k), int(np.prod(x.shape[1:])))
         out = np.stack([np.bincount(k, weights=flat[:, c], minlength=n_states) for c in range(flat.shape[1])], axis=1)
         return out.reshape((n_states,) + x.shape[1:]) / safe.reshape((-1,) + (1,) * (x.ndim - 1))
 
