@@ -99,8 +99,9 @@ class FactorHealth:
 
 
 @njit(cache=True)
-def _power_at(j, W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh):
-    """Measurement j of :func:`_power_kernel` (also the factor kernel's first half)."""
+def _power_at(j, W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh, with_state):
+    """Measurement j of :func:`_power_kernel` (also the factor kernel's first half; its state only
+    ``with_state``: a frozen operating point does not need it)."""
     v0 = motion[j, 0] - (W2R[j, 0, 0] * wind[0] + W2R[j, 0, 1] * wind[1] + W2R[j, 0, 2] * wind[2])
     v1 = motion[j, 1] - (W2R[j, 1, 0] * wind[0] + W2R[j, 1, 1] * wind[1] + W2R[j, 1, 2] * wind[2])
     vc = motion[j, 2] - (W2R[j, 2, 0] * wind[0] + W2R[j, 2, 1] * wind[1] + W2R[j, 2, 2] * wind[2])
@@ -117,14 +118,15 @@ def _power_at(j, W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh):
     g2 = k * (d_vc + 1.0)
     for i in range(3):
         J[j, i] = -(g0 * W2R[j, 0, i] + g1 * W2R[j, 1, i] + g2 * W2R[j, 2, i])
-    state[j] = state_scalar(v_h[j], vxy, vc, vi)
+    if with_state:
+        state[j] = state_scalar(v_h[j], vxy, vc, vi)
 
 
 @njit(cache=True)
 def _power_kernel(W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh):
     """Modelled power, its wind Jacobian, ∂P/∂v_h and operating state per measurement (in place)."""
     for j in range(len(v_h)):
-        _power_at(j, W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh)
+        _power_at(j, W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh, True)
 
 
 def evaluate_power(block: PowerBlock, wind: np.ndarray, *, horizontal_ref: np.ndarray | None = None,
@@ -316,7 +318,7 @@ def _factor_kernel(W2R, motion, v_h, area, rho, v_i, horizontal, href, p_meas, s
     g, active = np.ones(m), np.empty(m, dtype=np.bool_)
     total = 0.0
     for j in range(m):
-        _power_at(j, W2R, motion, v_h, area, rho, v_i, w, p, J, state, dp_dvh)
+        _power_at(j, W2R, motion, v_h, area, rho, v_i, w, p, J, state, dp_dvh, not frozen)
         if not horizontal:
             J[j, 0] = 0.0
             J[j, 1] = 0.0
