@@ -156,7 +156,7 @@ def _load_one(path: Path, pose_flight: Path | None, vehicle, progress: bool) -> 
                     f"from{hint}; "
                     f"pass --flight {path}=FLIGHT.mcap"
                 )
-            pose = read_flight(other, required=("/pose",)).pose
+            pose = read_flight(other, required=("/pose",), topics=("/pose",)).pose  # its positions only
             source = f"{path} (positions from {other})"
     ok = np.all(np.isfinite(wind), axis=1) & np.all(np.isfinite(cov.reshape(len(cov), -1)), axis=1)
     keep, pos = positions_at(source, t_ns[ok], pose)
