@@ -272,7 +272,9 @@ def main(argv=None) -> int:
             need = needed_time(flight, stamp, dt, filter_latency)
             k = np.minimum(np.searchsorted(writes[:, 0], need - 1e-9), len(writes) - 1)
             e2e = (np.array([h[0] for h in heard]) - writes[k, 1]) * 1e3
-            return {"p50": float(np.percentile(e2e, 50)), "p99": float(np.percentile(e2e, 99))}
+            worst = np.argsort(e2e)[-3:][::-1]
+            return {"p50": float(np.percentile(e2e, 50)), "p99": float(np.percentile(e2e, 99)),
+                    "worst": [[round(float(stamp[i] - stamp[0]), 2), round(float(e2e[i]), 1)] for i in worst]}
 
         if "update" in parts:
             noise = SensorNoise.from_metadata(flight.metadata.get("sensor_noise"))

@@ -65,8 +65,10 @@ class LiveSession:
 
     def __init__(self, opts: LiveOptions, out=sys.stderr, on_ready=None):
         from factorwind.estimation import OnlineEstimator
+        from factorwind.estimation.stream_warmup import warm_up
 
         self.opts, self.out, self.on_ready = opts, out, on_ready
+        warm_up(opts.vehicle, opts.config, opts.calibration)  # the first estimates' one-off costs, paid now
         self.estimator = OnlineEstimator(opts.vehicle, opts.config, opts.calibration, history=opts.history)
         self.assembler = Assembler(opts.vehicle.n_rotors, esc_order(opts.vehicle), opts.system)
         self.latency: list[float] = []
