@@ -37,6 +37,20 @@ def power_filter_delay(cutoff_hz: float, sample_rate_hz: float) -> float:
     return float(np.sqrt(2.0) / (2.0 * np.pi * cutoff_hz))
 
 
+def measured_power(cur: np.ndarray, w: np.ndarray, w_dot: np.ndarray, vehicle: Vehicle, cal: Calibration | None
+                   ) -> tuple[np.ndarray, np.ndarray | float]:
+    """(W, (N, n)) the aerodynamic power the motor model reads from the ESC's current ``cur`` (A), speed ``w``
+    (rad/s) and its rate ``w_dot`` (rad/s²), and the figure of merit the noise model then uses."""
+    fm: np.ndarray | float = vehicle.figure_of_merit
+    p_meas = motor.aero_power_from_esc(cur, w, w_dot, vehicle.k_q0, vehicle.k_q1, vehicle.rotor_inertia, fm)
+    if cal is not None and cal.power_model == "affine":
+        # the coaxial form P_a = P_0 + β P_m: β plays the figure of merit's part in the noise model
+        assert cal.power_p0 is not None and cal.power_beta is not None  # checked when the file is read
+        p_meas = cal.power_p0 + cal.power_beta * p_meas / fm
+        fm = cal.power_beta
+    return p_meas, fm
+
+
 def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: EstimatorConfig, causal: bool,
                 cal: Calibration | None) -> None:
     """Fill ``inputs.power`` (a block or None per interval), ``esc_t``, ``p_meas``, ``power_delay`` and counts."""
@@ -62,13 +76,7 @@ def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Esti
     # the raw one, which keeps the information of an interval's mean what it was.
     w = lowpass(t, esc.rotor_speed, causal=causal, cutoff_hz=pw.esc_cutoff)
     cur = lowpass(t, esc.current, causal=causal, cutoff_hz=pw.esc_cutoff)
-    fm: np.ndarray | float = vehicle.figure_of_merit
-    p_meas = motor.aero_power_from_esc(cur, w, w_dot, vehicle.k_q0, vehicle.k_q1, vehicle.rotor_inertia, fm)
-    if cal is not None and cal.power_model == "affine":
-        # the coaxial form P_a = P_0 + β P_m: β plays the figure of merit's part in the noise model
-        assert cal.power_p0 is not None and cal.power_beta is not None  # checked when the file is read
-        p_meas = cal.power_p0 + cal.power_beta * p_meas / fm
-        fm = cal.power_beta
+    p_meas, fm = measured_power(cur, w, w_dot, vehicle, cal)
     pose = pose_at(flight.pose, t, gyro_t=None if flight.imu is None else flight.imu.t,
                    gyro=None if flight.imu is None else flight.imu.gyro)
     v_h = momentum.hover_induced_velocity(vehicle.diameters, vehicle.c_t, w)

@@ -26,6 +26,7 @@ from scipy.signal import butter, lfilter, lfilter_zi
 from factors import momentum, motor
 from factors.kinematics import rotor_air_velocity
 from factors.power_factor import PowerBlock
+from factorwind.estimation.power_inputs import measured_power
 from factorwind.estimation.stream_pose import pose_between
 from factorwind.signals.rotor_acceleration import derivative_noise_gain
 
@@ -105,12 +106,7 @@ class PowerStream:
                          restart)
             w, cur, motion, W2R = (f[:, :n], f[:, n:2 * n], f[:, 2 * n:5 * n].reshape(N, n, 3),
                                    f[:, 5 * n:].reshape(N, n, 3, 3))
-        fm: np.ndarray | float = v.figure_of_merit
-        p_meas = motor.aero_power_from_esc(cur, w, w_dot, v.k_q0, v.k_q1, v.rotor_inertia, fm)
-        if cal is not None and cal.power_model == "affine":
-            assert cal.power_p0 is not None and cal.power_beta is not None  # checked when the file is read
-            p_meas = cal.power_p0 + cal.power_beta * p_meas / fm
-            fm = cal.power_beta
+        p_meas, fm = measured_power(cur, w, w_dot, v, cal)
         v_h = momentum.hover_induced_velocity(v.diameters, v.c_t, w)
         noise = self._noise(cur, w, w_dot, v_h, p_meas, fm)
         # gap_mask(t, t, 5 / fs) of build_power: no sample right after an ESC gap (its derivative spans it)
