@@ -21,7 +21,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.signal import butter, lfilter, lfilter_zi
 
 from factors import momentum, motor
 from factors.kinematics import rotor_air_velocity
@@ -44,6 +43,8 @@ class _Lowpass:
     """One causal second-order Butterworth low-pass with its state carried across calls."""
 
     def __init__(self, b: np.ndarray, a: np.ndarray) -> None:
+        from scipy.signal import lfilter_zi  # here: recorded flights never stream, and scipy.signal is slow to load
+
         self.b, self.a, self.zi = b, a, lfilter_zi(b, a)
         self.z: np.ndarray | None = None
 
@@ -51,6 +52,8 @@ class _Lowpass:
         if restart or self.z is None:
             # started at steady state on the first sample, as lowpass does at a segment's start
             self.z = self.zi.reshape((-1,) + (1,) * (x.ndim - 1)) * x[:1]
+        from scipy.signal import lfilter
+
         y, self.z = lfilter(self.b, self.a, x, axis=0, zi=self.z)
         return y
 
@@ -61,6 +64,8 @@ class PowerStream:
 
     def __init__(self, vehicle: Vehicle, cfg: EstimatorConfig, calibration: Calibration | None, period: float,
                  delay: float) -> None:
+        from scipy.signal import butter
+
         self.vehicle, self.cfg, self.cal, self.delay = vehicle, cfg, calibration, delay
         pw = cfg.power
         self.fs = 1.0 / period
