@@ -89,7 +89,8 @@ def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Esti
     # power, which a free figure of merit absorbs.
     motion = lowpass(t, motion, causal=causal, cutoff_hz=pw.esc_cutoff)
     W2R = lowpass(t, W2R, causal=causal, cutoff_hz=pw.esc_cutoff)
-    noise = _power_noise(cfg, vehicle, cur, w, w_dot, v_h, p_meas, fm, fs, accel_cutoff, causal)
+    sigma_wdot = cfg.noise.rotor_speed * derivative_noise_gain(fs, accel_cutoff, causal=causal)
+    noise = power_noise(cfg, vehicle, cur, w, w_dot, v_h, p_meas, fm, sigma_wdot)
     valid = (inside[:, None] & pose.valid[:, None] & (np.abs(w) >= pw.min_rotor_speed) & np.isfinite(p_meas)
              & np.isfinite(noise["sigma"]))
     # an ESC gap: samples right after it have a derivative across the gap
@@ -103,15 +104,16 @@ def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Esti
     inputs.counts.power_invalid = int((inside[:, None] & ~valid).sum())
 
 
-def _power_noise(cfg, vehicle, cur, w, w_dot, v_h, p_meas, fm, fs, accel_cutoff, causal) -> dict:
+def power_noise(cfg: EstimatorConfig, vehicle: Vehicle, cur: np.ndarray, w: np.ndarray, w_dot: np.ndarray,
+                v_h: np.ndarray, p_meas: np.ndarray, fm: np.ndarray | float, sigma_wdot: float) -> dict:
     """σ of every rotor-power sample (N, n) W, and its split: the rotor-speed noise reaching the measured
-    power (``speed_meas``) and the modelled v_h (``vh_speed``), and the rest (``sigma_rest``)."""
+    power (``speed_meas``) and the modelled v_h (``vh_speed``), and the rest (``sigma_rest``);
+    ``sigma_wdot`` (rad/s²) is the noise of the filtered rotor-speed derivative."""
     noise, pw = cfg.noise, cfg.power
     sens = motor.aero_power_sensitivity(cur, w, w_dot, vehicle.k_q0, vehicle.k_q1, vehicle.rotor_inertia, fm)
     area, rho = vehicle.areas, vehicle.air_density
     dvh_dw = vehicle.diameters * np.sqrt(2.0 * vehicle.c_t / np.pi)
     dpmodel_dw = 6.0 * rho * area * v_h**2 * dvh_dw  # hover slope of 2ρA v_h³
-    sigma_wdot = noise.rotor_speed * derivative_noise_gain(fs, accel_cutoff, causal=causal)
     dp_dvc = rho * area * v_h**2  # ≈ 2ρA v_h² (∂v_i/∂V_c + 1) at hover
     speed_meas = sens.d_omega * noise.rotor_speed
     vh_speed = np.broadcast_to(dvh_dw * noise.rotor_speed, w.shape)

@@ -22,10 +22,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from factors import momentum, motor
+from factors import momentum
 from factors.kinematics import rotor_air_velocity
 from factors.power_factor import PowerBlock
-from factorwind.estimation.power_inputs import measured_power
+from factorwind.estimation.power_inputs import measured_power, power_noise
 from factorwind.estimation.stream_pose import pose_between
 from factorwind.signals.rotor_acceleration import derivative_noise_gain
 
@@ -113,29 +113,13 @@ class PowerStream:
                                    f[:, 5 * n:].reshape(N, n, 3, 3))
         p_meas, fm = measured_power(cur, w, w_dot, v, cal)
         v_h = momentum.hover_induced_velocity(v.diameters, v.c_t, w)
-        noise = self._noise(cur, w, w_dot, v_h, p_meas, fm)
+        noise = power_noise(self.cfg, v, cur, w, w_dot, v_h, p_meas, fm, self.sigma_wdot)
         # gap_mask(t, t, 5 / fs) of build_power: no sample right after an ESC gap (its derivative spans it)
         after_gap = gap > 5.0 / self.fs
         ok = (at.valid[:, None] & (np.abs(w) >= pw.min_rotor_speed) & np.isfinite(p_meas)
               & np.isfinite(noise["sigma"]) & ~after_gap[:, None])
         self._hold(t_ref=t - self.delay, W2R=W2R, motion=motion, v_h=v_h, p=p_meas, ok=ok, **noise)
         self._last = (float(t[-1]), rotor_speed[-1].copy())
-
-    def _noise(self, cur, w, w_dot, v_h, p_meas, fm) -> dict:
-        """σ of each rotor-power sample (N, n) W and its split, as ``build_power``'s noise model."""
-        v, noise, pw = self.vehicle, self.cfg.noise, self.cfg.power
-        sens = motor.aero_power_sensitivity(cur, w, w_dot, v.k_q0, v.k_q1, v.rotor_inertia, fm)
-        area, rho = v.areas, v.air_density
-        dvh_dw = v.diameters * np.sqrt(2.0 * v.c_t / np.pi)
-        dpmodel_dw = 6.0 * rho * area * v_h**2 * dvh_dw  # hover slope of 2ρA v_h³
-        dp_dvc = rho * area * v_h**2  # ≈ 2ρA v_h² (∂v_i/∂V_c + 1) at hover
-        speed_meas = sens.d_omega * noise.rotor_speed
-        sigma_rest = np.sqrt((sens.d_current * noise.current) ** 2 + (sens.d_omega_dot * self.sigma_wdot) ** 2
-                             + (dp_dvc * noise.velocity) ** 2 + (pw.sigma_rel * np.abs(p_meas)) ** 2
-                             + pw.sigma_abs**2)
-        sigma = np.sqrt(sigma_rest**2 + (speed_meas - dpmodel_dw * noise.rotor_speed) ** 2)
-        return dict(sigma=sigma, sigma_rest=sigma_rest, speed_meas=speed_meas,
-                    vh_speed=np.broadcast_to(dvh_dw * noise.rotor_speed, w.shape))
 
     def _hold(self, **arrays: np.ndarray) -> None:
         if not self._held:
