@@ -1,5 +1,5 @@
 """The drag inputs of a stream's intervals from their IMU samples: :func:`~factorwind.estimation.drag_inputs.
-build_drag`'s residuals, with the pose interpolated by :func:`~factorwind.estimation.stream_pose.pose_between`.
+build_drag`'s residuals, with the pose interpolated by :func:`~factorwind.signals.interpolation.pose_at`.
 
 Per interval k, the mean over its IMU samples of the observed external force M a − f (body FRD, N; f the
 rotors' static thrust from the ESC speeds) against the mean of the linear drag model D Σϖ Rᵀ(ṙ − W), so that
@@ -17,8 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from factorwind.estimation.inputs import DragInputs, GraphInputs
-from factorwind.estimation.stream_pose import pose_between
-from factorwind.signals.interpolation import gap_mask
+from factorwind.signals.interpolation import gap_mask, pose_at
 from factorwind.signals.wrench import thrust_and_speed_sum
 
 if TYPE_CHECKING:
@@ -49,7 +48,7 @@ def stream_drag(inputs: GraphInputs, window: Flight, vehicle: Vehicle, cfg: Esti
     force = vehicle.mass * imu.accel - thrust
     if cal is not None and cal.force_bias is not None:
         force = force - cal.force_bias
-    pose = pose_between(window.pose, imu.t)
+    pose = pose_at(window.pose, imu.t)
     ok = (inputs.inside(imu.t) & pose.valid & gap_mask(esc.t, imu.t, max_gap=0.1)
           & np.all(np.isfinite(force), axis=1))
     Kj = w_sum[:, None, None] * np.einsum("ij,nkj->nik", vehicle.drag.linear, pose.R_bn)  # D Σϖ Rᵀ
@@ -73,7 +72,7 @@ def stream_drag(inputs: GraphInputs, window: Flight, vehicle: Vehicle, cfg: Esti
     sigma = np.sqrt((np.full(3, vehicle.mass * cfg.noise.accel) / np.sqrt(safe)[:, None]) ** 2
                     + thrust_sigma(n_esc, vehicle, cfg) ** 2 + np.asarray(cfg.drag.sigma) ** 2
                     + (cfg.drag.sigma_rel * np.abs(u)) ** 2)
-    mid = pose_between(window.pose, inputs.t_mid)
+    mid = pose_at(window.pose, inputs.t_mid)
     inputs.drag = DragInputs(A=-Kbar, b=u - cbar, sigma=sigma, ok=(counts > 0) & mid.valid, R_bn=mid.R_bn,
                              velocity=mid.velocity, accel_xy=u[:, :2] / vehicle.mass,
                              accel_sigma=sigma[:, :2] / vehicle.mass, force=u)

@@ -26,7 +26,7 @@ from factors import momentum
 from factors.kinematics import rotor_air_velocity
 from factors.power_factor import PowerBlock
 from factorwind.estimation.power_inputs import measured_power, power_noise
-from factorwind.estimation.stream_pose import pose_between
+from factorwind.signals.interpolation import pose_at
 from factorwind.signals.rotor_acceleration import derivative_noise_gain
 
 if TYPE_CHECKING:
@@ -100,7 +100,7 @@ class PowerStream:
         steps = np.where(t - t_prev > 0, t - t_prev, 1.0)[:, None]
         d = np.diff(np.vstack([w_prev, rotor_speed]), axis=0) / steps
         w_dot = self._acc(d, restart)
-        at = pose_between(pose, t, imu)
+        at = pose_at(pose, t, gyro_t=None if imu is None else imu.t, gyro=None if imu is None else imu.gyro)
         motion = rotor_air_velocity(at.R_bn, at.velocity, np.zeros_like(at.velocity), at.omega_body,
                                     v.rotor_positions, self.body_to_rotor)
         W2R = np.einsum("kij,nlj->nkil", self.body_to_rotor, at.R_bn)

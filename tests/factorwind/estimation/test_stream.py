@@ -119,12 +119,10 @@ def test_estimates_finished_before_a_failure_come_with_the_next_update(flight, m
     assert [e.t for e in kept[:3]] == pytest.approx([c + 0.5 * est.dt for c in calls[:3]])
 
 
-def test_stream_drag_and_pose_are_build_drags_and_pose_ats(flight):
+def test_stream_drag_is_build_drags(flight):
     from factorwind.estimation.drag_inputs import build_drag
     from factorwind.estimation.inputs import GraphInputs
     from factorwind.estimation.stream_drag import stream_drag
-    from factorwind.estimation.stream_pose import pose_between
-    from factorwind.signals.interpolation import pose_at
 
     cfg = CFG.with_(calibration={"states": ("force_bias",)})
     for k0 in (0, 7):  # the stream's first interval and a later block of three
@@ -135,7 +133,3 @@ def test_stream_drag_and_pose_are_build_drags_and_pose_ats(flight):
         for name in ("A", "b", "sigma", "ok", "R_bn", "velocity", "accel_xy", "accel_sigma", "force"):
             np.testing.assert_allclose(getattr(ours.drag, name), getattr(theirs.drag, name), rtol=1e-12, atol=1e-12)
         assert ours.counts == theirs.counts
-    t = np.linspace(-0.05, 3.0, 97)  # outside the data too
-    a, b = pose_at(flight.pose, t, gyro_t=flight.imu.t, gyro=flight.imu.gyro), pose_between(flight.pose, t, flight.imu)
-    for x, y in zip(a, b, strict=True):
-        np.testing.assert_allclose(y, x, atol=1e-12)
