@@ -34,6 +34,7 @@ import numpy as np
 
 from factorwind.errors import EstimationError
 from factorwind.estimation.config import EstimatorConfig
+from factorwind.estimation.drag_inputs import build_drag
 from factorwind.estimation.drag_models import DRAG_MODELS
 from factorwind.estimation.graph import Chains, GraphBuilder
 from factorwind.estimation.inputs import GraphInputs
@@ -42,7 +43,6 @@ from factorwind.estimation.online import new_fixed_lag_smoother, online_step
 from factorwind.estimation.power_inputs import power_filter_delay
 from factorwind.estimation.solver_errors import graph_error
 from factorwind.estimation.stream_buffer import Buffer, append, as_esc, as_imu, as_pose, bracketing, trim
-from factorwind.estimation.stream_drag import stream_drag
 from factorwind.estimation.stream_power import PowerStream
 from factorwind.estimation.symbols import WIND, Chain
 from factorwind.flightlog.flight import Flight
@@ -240,7 +240,7 @@ class OnlineEstimator:
             window.esc = as_esc(bracketing(self._buf["esc"], start, end))
             imu = bracketing(self._buf["imu"], start, end)
             window.imu = as_imu(imu)
-            stream_drag(inputs, window, self.vehicle, self.cfg, self.calibration)
+            build_drag(inputs, window, self.vehicle, self.cfg, self.calibration)
         return inputs
 
     def _filter_esc(self, end: float) -> PowerStream:

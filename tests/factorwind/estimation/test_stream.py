@@ -117,19 +117,3 @@ def test_estimates_finished_before_a_failure_come_with_the_next_update(flight, m
     kept = est.update()  # the two finished before the failure, then the failed interval is tried again
     assert len(kept) >= 3 and kept[0].t < kept[1].t
     assert [e.t for e in kept[:3]] == pytest.approx([c + 0.5 * est.dt for c in calls[:3]])
-
-
-def test_stream_drag_is_build_drags(flight):
-    from factorwind.estimation.drag_inputs import build_drag
-    from factorwind.estimation.inputs import GraphInputs
-    from factorwind.estimation.stream_drag import stream_drag
-
-    cfg = CFG.with_(calibration={"states": ("force_bias",)})
-    for k0 in (0, 7):  # the stream's first interval and a later block of three
-        ours, theirs = (GraphInputs(t_start=0.2 * np.arange(k0, k0 + 3), dt=0.2, origin=(0.0, k0, False))
-                        for _ in range(2))
-        stream_drag(ours, flight, HEXA, cfg, None)
-        build_drag(theirs, flight, HEXA, cfg, None)
-        for name in ("A", "b", "sigma", "ok", "R_bn", "velocity", "accel_xy", "accel_sigma", "force"):
-            np.testing.assert_allclose(getattr(ours.drag, name), getattr(theirs.drag, name), rtol=1e-12, atol=1e-12)
-        assert ours.counts == theirs.counts
