@@ -23,8 +23,6 @@ if TYPE_CHECKING:
     from factorwind.calibration.model import Calibration
     from factorwind.vehicle import Vehicle
 
-G = 9.80665
-
 
 def warm_up(vehicle: Vehicle, config: EstimatorConfig | None = None, calibration: Calibration | None = None,
             seconds: float = 2.0) -> bool:
@@ -42,7 +40,7 @@ def warm_up(vehicle: Vehicle, config: EstimatorConfig | None = None, calibration
     t_imu, t_esc, t_pose = (np.arange(0.0, seconds, 1.0 / rate) for rate in (200.0, 50.0, 50.0))
     try:
         est = OnlineEstimator(vehicle, config, calibration)
-        est.add_imu(t_imu, np.tile([0.0, 0.0, -G], (len(t_imu), 1)), np.zeros((len(t_imu), 3)))
+        est.add_imu(t_imu, np.tile([0.0, 0.0, -vehicle.gravity], (len(t_imu), 1)), np.zeros((len(t_imu), 3)))
         est.add_esc(t_esc, np.tile(speed, (len(t_esc), 1)), np.tile(np.nan_to_num(current, nan=1.0), (len(t_esc), 1)))
         est.add_pose(t_pose, np.zeros((len(t_pose), 3)), np.zeros((len(t_pose), 3)),
                      np.tile([1.0, 0.0, 0.0, 0.0], (len(t_pose), 1)))
