@@ -109,6 +109,10 @@ def _flights():
                                              duration=np.array([12.0, 10.0, 1e9]), Nstep=np.array([4, 5, 1]),
                                              random_flag=True),
                        "random wind steps, E every 12 s, N every 10 s, within ±3 m/s; Lissajous, yawing 0.2 rad/s"),
+        # last, so that the other flights keep their seeds
+        "test-yawing-hover": ("test", lambda: HoverTraj(x0=np.array([0.0, 0.0, 2.0]), yaw_traj=fr.SteadyYawRate(0.3)),
+                              lambda dt: fr.dryden_gust(dt, [-2.5, 2.0, 0.0], [25, 25, 10]),
+                              "hover yawing 0.3 rad/s, Dryden gusts on E −2.5 N 2 m/s (RotorPy σ 25/25/10)"),
     }
 
 

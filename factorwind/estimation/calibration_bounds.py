@@ -11,6 +11,9 @@
   quadratic coefficient through ∂r/∂θ (Δw = −J_W⁻¹ J_θ Δθ, at the estimated θ).
   Online, each estimate's marginal already holds the states' uncertainty at
   its time, and the last epoch's verdict does not apply to earlier ones.
+* A drag scale the data **did not separate from the wind** (both horizontal components undetermined:
+  at one airspeed a k× larger scale fits a k× smaller wind, and the walk's cost pulls the scale up) is
+  refused in the same way, with a note that says so.
 * A drag-parameter estimate **outside physical bounds** (a scale or quadratic
   coefficient below zero by more than ``NEGATIVE_SIGMAS`` of its σ, or beyond ``BOUND_SIGMAS`` prior σ from the prior
   mean) is not believed: the run is made again with the drag parameters held
@@ -42,9 +45,26 @@ MIN_SCALE = 0.1
 AXES = ("x", "y", "z")
 
 
+def inseparable_drag(states: dict[str, CalibrationState]) -> list[str]:
+    """Why the estimated drag scale is the priors' rather than the data's (empty: the data determined it).
+
+    The drag force goes as s D Σϖ (v − w): where the vehicle's velocity v hardly changes (a hover, turned
+    by its yaw alone) a scale k× the truth with a wind 1/k× the truth fits the forces as well, and the
+    estimate is wherever the scale's prior and the wind walk's cost settle (a smaller wind is a cheaper
+    walk: the scale drifts up and the wind down).  Both horizontal components undetermined (σ above half
+    the prior σ) say so."""
+    c = states.get("drag_scale")
+    if c is None or c.determined[0] or c.determined[1] or not (c.prior_sigma[0] > 0 and c.prior_sigma[1] > 0):
+        return []
+    return [f"drag_scale x {c.value[0]:.3g}±{c.sigma[0]:.2g}, y {c.value[1]:.3g}±{c.sigma[1]:.2g} not determined "
+            f"(prior σ {c.prior_sigma[0]:.2g}): the flight did not separate the drag scale from the wind (at one "
+            "airspeed a k× larger scale fits a k× smaller wind); fly at changing speeds to calibrate the drag"]
+
+
 def refused_drag(states: dict[str, CalibrationState], vehicle: Vehicle) -> list[str]:
-    """Why the estimated drag parameters cannot be believed (empty: they can)."""
-    out = []
+    """Why the estimated drag parameters cannot be believed (empty: they can): out of bounds, or the scale
+    not separable from the wind (:func:`inseparable_drag`)."""
+    out = inseparable_drag(states)
     means = {"drag_scale": np.ones(3), "drag_quadratic": vehicle.quadratic_drag_coefficient}
     for name, mean in means.items():
         c = states.get(name)

@@ -160,10 +160,11 @@ def test_self_calibration_is_printed_with_what_the_data_determine(flights, tmp_p
     assert main(["estimate", str(flights / "val.mcap"), "--method", "smooth", "--self-calibration",
                  "force_bias,drag", "-o", str(out)]) == 0
     err = capsys.readouterr().err
-    assert "drag_scale:" in err and "drag_quadratic:" in err and "force_bias:" in err
-    assert "not determined by the data" in err
-    scale = json.loads(read_flight(out, required=()).metadata["summary"])["smooth"]["calibration"]["drag_scale"]
-    assert len(scale["value"]) == 3 and len(scale["determined"]) == 3
+    assert "force_bias:" in err and "not determined by the data" in err
+    # 15 s do not separate the drag scale from the wind: it is refused, held at the file's, and the note says why
+    assert "drag parameters refused" in err and "did not separate the drag scale from the wind" in err
+    summary = json.loads(read_flight(out, required=()).metadata["summary"])["smooth"]
+    assert "drag_scale" not in summary["calibration"] and len(summary["calibration"]["force_bias"]["value"]) == 3
 
 
 def test_figure_of_merit_self_calibration_from_the_cli_says_where_the_gains_come_from(flights, tmp_path, capsys):

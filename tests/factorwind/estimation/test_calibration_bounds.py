@@ -7,7 +7,7 @@ import pytest
 from synthetic import make_flight
 
 from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
-from factorwind.estimation.calibration_bounds import refused_drag, undetermined_covariance
+from factorwind.estimation.calibration_bounds import inseparable_drag, refused_drag, undetermined_covariance
 from factorwind.estimation.calibration_report import CalibrationState
 from factorwind.estimation.consider import force_covariance
 from factorwind.estimation.measurements import build_inputs
@@ -44,18 +44,25 @@ def test_bounds_refuse_negative_and_far_values_only():
     assert len(reasons) == 3
 
 
+def test_a_drag_scale_undetermined_on_both_horizontal_axes_is_inseparable_from_the_wind():
+    prior = [0.3] * 3
+    assert inseparable_drag({"drag_scale": _state([1.1, 1.0, 1.0], [0.05, 0.2, 0.3], prior)}) == []  # x determined
+    assert inseparable_drag({"force_bias": _state([0, 0, 0], [0.1] * 3, [0.1] * 3)}) == []
+    why = inseparable_drag({"drag_scale": _state([1.9, 1.8, 1.0], [0.25, 0.24, 0.3], prior)})
+    assert len(why) == 1 and why[0].startswith("drag_scale x 1.9±0.25, y 1.8±0.24 not determined")
+    assert "did not separate the drag scale from the wind" in why[0]
+
+
 @pytest.mark.parametrize("method", ["online", "smooth"])
-def test_an_undetermined_drag_scale_keeps_its_prior_sigma_in_the_wind(method):
-    # a yawing hover, drag only: the drag scale trades with the wind speed, and the truth is 30 % off the file
+def test_a_yawing_hover_refuses_the_drag_scale_it_cannot_separate_from_the_wind(method):
+    # a yawing hover, drag only: the drag scale trades with the wind speed, and the truth is 30 % off the file;
+    # the scale is refused with a note that says why, held at the file's, and its prior σ covers the error
     flight = make_flight(scaled_drag(1.3), wind_fn, duration=20.0, seed=5)
     cfg = EstimatorConfig(noise=NOISE, sources=("drag",)).with_settings({"calibration.states": ("force_bias", "drag")})
     s = estimate(flight, method=method, config=cfg, vehicle=HEXA)
-    assert not any(s.summary.calibration["drag_scale"].determined[:2])
-    notes = [n for n in s.summary.notes if "not determined" in n]
-    if method == "smooth":  # online, each marginal holds the states' uncertainty of its time
-        assert "drag_scale x" in notes[0] and "drag_scale y" in notes[0]
-    else:
-        assert notes == []
+    note = next(n for n in s.summary.notes if "refused" in n)
+    assert "drag_scale x" in note and "did not separate" in note
+    assert "drag_scale" not in s.summary.calibration
     keep = s.t > 3
     err = s.wind[keep, :2] - wind_fn(s.t[keep])[:, :2]
     assert np.sqrt(np.mean(err**2)) > 0.4  # the wind is off by the scale's error...
