@@ -67,6 +67,9 @@ def main() -> None:
                     help="validation seeds, e.g. 2-22 or 2,3,4 (default 2-22)")
     ap.add_argument("--fm-drift", type=float, default=0.03, help="simulator's figure-of-merit drift σ (default 0.03)")
     ap.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    ap.add_argument("--train-seeds", type=seed_list, default="7",
+                    help="paper-training seeds calibrated on, 600 s each (default 7; two or more also give the "
+                         "calibration file's per-flight force-bias and vertical-force σ)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
                     help="an estimator setting by dotted name, a number (repeatable), e.g. wind.learn_window=10")
     args = ap.parse_args()
@@ -86,8 +89,10 @@ def main() -> None:
     from factorwind.sim import Mismatch, simulate
 
     tmp = Path(tempfile.mkdtemp(prefix="fw-seeds-"))
-    sim = simulate("paper-training", seed=7, duration=600.0, mismatch=Mismatch(fm_drift=args.fm_drift))
-    cal, _ = calibrate([sim.flight()])
+    sims = [simulate("paper-training", seed=s, duration=600.0, mismatch=Mismatch(fm_drift=args.fm_drift))
+            for s in args.train_seeds]
+    sim = sims[0]
+    cal, _ = calibrate([s.flight() for s in sims])
     # what every validation flight inherits: the calibration flight's own drift sample and the fit's error
     nominal, flown = sim.vehicle.figure_of_merit, sim.figure_of_merit.mean(axis=0)
     off = 100 * np.mean(cal.figure_of_merit / nominal - 1)
@@ -101,9 +106,12 @@ def main() -> None:
     with mp.get_context("spawn").Pool(max(1, args.workers)) as pool:
         rows = sorted(pool.map(_run, jobs), key=lambda r: r["seed"])
 
-    print(f"paper-validation, 160 s, figure-of-merit drift {args.fm_drift:g}; calibration: paper-training seed 7, "
-          "600 s" + "".join(f"; {k} = {v:g}" for k, v in settings.items()))
-    print(cal_note + "\n")
+    print(f"paper-validation, 160 s, figure-of-merit drift {args.fm_drift:g}; calibration: paper-training seed(s) "
+          f"{','.join(map(str, args.train_seeds))}, 600 s each"
+          + "".join(f"; {k} = {v:g}" for k, v in settings.items()))
+    spread = ("" if cal.force_bias_sigma is None else f"; the file's per-flight σ: force bias "
+              f"{cal.force_bias_sigma:.4g} m/s², vertical force {cal.thrust_sigma_rel:.4g} of the weight")
+    print(cal_note + spread + "\n")
     print("| seed | online horiz. | online vert. | online 2σ N/E/D | online NEES h | smooth horiz. | smooth vert. | "
           "smooth 2σ N/E/D | smooth NEES h |\n|---|---|---|---|---|---|---|---|---|")
     for r in rows:

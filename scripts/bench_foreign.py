@@ -23,8 +23,10 @@ force-bias state takes each test flight's (or, on a flight that does not turn, i
 considered).  Two priors of the estimate come from the same fit, never from the test flights: the
 force bias's (``calibration.accel_bias_sigma``: the RMS of the training flights' per-flight x and y
 biases over the mass) and the vertical force model's per-flight error (``drag.thrust_sigma_rel``:
-the fit's vertical residual σ over the weight, which holds the flights' own offsets since none is
-fitted per flight); ``--nominal-priors`` keeps the defaults (0.05 m/s², 10 % of the weight).
+the fit's vertical residual RMS over the weight, which holds the flights' own offsets since none is
+fitted per flight); they are written in the calibration file's ``[uncertainty]`` table, which
+``estimate`` reads as ``factorwind calibrate``'s; ``--nominal-priors`` leaves them out (the defaults
+0.05 m/s², 10 % of the weight).
 Each test flight is then estimated through the CLI
 (``factorwind estimate FLIGHT --method online,smooth --sources drag --calibration CAL``) and
 scored by ``factorwind evaluate --json`` (first 2 s left out), beside RotorPy's ``WindUKF`` as
@@ -223,6 +225,7 @@ def fit_drag(flights, vehicle):
         D[i], area[i] = coef[:3], coef[3]
         res = y[:, i] - A @ coef
         sigma[i] = max(float(np.std(res)), 1e-3)
+        rms_z = float(np.sqrt(np.mean(res**2)))  # the last axis's: z (no bias fitted, the offsets are in it)
         if i < 2:
             flight_bias.append(coef[4:])
         bias_text = (", force bias per flight " + " ".join(f"{b:+.3f}" for b in coef[4:]) + " N") if i < 2 else ""
@@ -232,8 +235,11 @@ def fit_drag(flights, vehicle):
                       force_bias=np.zeros(3), drag_sigma=sigma,
                       notes=[f"drag fitted by scripts/bench_foreign.py from {len(flights)} RotorPy training flight(s) "
                              "with /wind/truth (no power model: RotorPy has no motor current)"])
-    priors = {"calibration.accel_bias_sigma": float(np.sqrt(np.mean(np.square(flight_bias)))) / vehicle.mass,
-              "drag.thrust_sigma_rel": float(sigma[2]) / vehicle.weight}
+    # the per-flight errors the file carries for estimate (as factorwind calibrate writes them; here the
+    # biases are fitted per flight, with no common one: their RMS about zero)
+    cal.force_bias_sigma = float(np.sqrt(np.mean(np.square(flight_bias)))) / vehicle.mass
+    cal.thrust_sigma_rel = rms_z / vehicle.weight
+    priors = {"calibration.accel_bias_sigma": cal.force_bias_sigma, "drag.thrust_sigma_rel": cal.thrust_sigma_rel}
     return cal, lines, priors
 
 
@@ -381,6 +387,8 @@ def main(argv=None) -> int:
 
         train_logs = [read_flight(workdir / f"{n}.mcap") for n in trains]
         cal, fit_lines, priors = fit_drag(train_logs, vehicle)
+        if args.nominal_priors:
+            cal.force_bias_sigma = cal.thrust_sigma_rel = None
         cal_path = workdir / "calibration.toml"
         cal.write(cal_path)
         print(f"drag fit on {len(trains)} training flights ({args.train_duration:g} s each); RotorPy's own: "
@@ -389,10 +397,11 @@ def main(argv=None) -> int:
               f" plus translational lift k_h = {quad_params['k_h']:g} (not in the model)")
         print("\n".join(fit_lines))
         if args.nominal_priors:
-            priors = {}
-            print("priors: the estimator's defaults (--nominal-priors)")
+            print("priors: the estimator's defaults (--nominal-priors: the file carries no [uncertainty])")
         else:
-            print("priors from the fit: " + ", ".join(f"{k} = {v:.4g}" for k, v in priors.items()))
+            print("the file's [uncertainty], read by estimate: "
+                  + ", ".join(f"{k} = {v:.4g}" for k, v in priors.items()))
+        priors = {}
         for item in args.settings:
             name, eq, value = item.partition("=")
             if not eq:

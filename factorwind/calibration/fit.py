@@ -218,6 +218,28 @@ def _concat(dicts):
     return {k: np.concatenate([d[k] for d in dicts]) for k in dicts[0]}
 
 
+def per_flight_errors(residual: np.ndarray, bins_per_flight: list[int], vehicle, fitted_bias: np.ndarray
+                      ) -> tuple[float | None, float | None]:
+    """What one flight's force model is off by, from the drag fit's residuals (N, 3) N body FRD: the spread
+    of the per-flight horizontal force bias / mass (m/s²) and the vertical force error / weight; None
+    with fewer than two flights (a per-flight error needs more than one flight to be seen).
+
+    A flight's bias is its mean horizontal residual (the drag coefficients held at the fit's); where the
+    common bias was fitted (``fitted_bias`` per horizontal axis) the flights' deviations from it have one
+    degree of freedom fewer, and a new flight also carries the common bias's own error (× (1 + 1/n)).
+    The vertical error is the RMS vertical residual (the fit has no vertical bias, so the flights'
+    offsets are in it with the model's errors), the thrust-alone vertical error of ``estimate``."""
+    n = len(bins_per_flight)
+    if n < 2:
+        return None, None
+    owner = np.repeat(np.arange(n), bins_per_flight)
+    counts = np.bincount(owner, minlength=n)
+    means = np.stack([np.bincount(owner, weights=residual[:, a], minlength=n) / counts for a in range(2)], 1)
+    fitted = np.asarray(fitted_bias, dtype=bool)
+    var = np.sum(means**2, axis=0) / (n - fitted) * np.where(fitted, 1.0 + 1.0 / n, 1.0)
+    return float(np.sqrt(np.mean(var))) / vehicle.mass, float(np.sqrt(np.mean(residual[:, 2] ** 2))) / vehicle.weight
+
+
 def calibrate(flights, vehicle=None, *, still_air=False, rbf_centres=64, affine_power=None, fit_thrust=False,
               sources=("power", "drag")):
     """Fit a :class:`Calibration` to flights; returns (calibration, FitReport).
@@ -328,6 +350,14 @@ def calibrate(flights, vehicle=None, *, still_air=False, rbf_centres=64, affine_
     fe = force["ma"] - cal.c_t_scale * force["f"] - bias
     pred = force["X"] @ D.T + force["Q"] * cal.drag_quadratic_area
     cal.drag_sigma = np.maximum(np.std(fe - pred, axis=0), 1e-3)
+    cal.force_bias_sigma, cal.thrust_sigma_rel = per_flight_errors(fe - pred, [len(p[0]["ma"]) for p in per],
+                                                                   vehicle, fitted_bias=bias[:2] != 0)
+    if cal.force_bias_sigma is not None:
+        report.fits.append(Fit("per-flight force errors over the flights (estimate's priors)",
+                               {"force_bias_sigma [m/s²]": cal.force_bias_sigma,
+                                "thrust_sigma_rel [of the weight]": cal.thrust_sigma_rel}, float("nan"), float("nan"),
+                               float("nan"), len(flights), r2_note="a spread over flights, not a regression",
+                               cond_note="none"))
 
     # PX4 model on the horizontal specific force
     vx, vy = force["v"][:, 0], force["v"][:, 1]

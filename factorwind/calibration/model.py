@@ -14,6 +14,9 @@ A human-readable TOML file::
     [power]     figure_of_merit = [..]  # per rotor;  sigma = [..] W residual σ
                 p0 = [..] (W), beta = [..]  # the coaxial form P_a = P_0 + β P_m, if fitted
                 model = "fm" | "affine"
+    [uncertainty]  force_bias_sigma = σ  # m/s², spread of the training flights' horizontal force bias / mass
+                thrust_sigma_rel = σ     # of the weight, the vertical force fit's residual σ
+                                         # (both optional; estimate uses them unless --set says otherwise)
 """
 
 from __future__ import annotations
@@ -52,6 +55,8 @@ class Calibration:
     power_beta: np.ndarray | None = None
     power_model: str = "fm"
     power_sigma: np.ndarray | None = None
+    force_bias_sigma: float | None = None  # m/s², per-flight horizontal force bias / mass: spread over flights
+    thrust_sigma_rel: float | None = None  # of the weight: the vertical force model's per-flight error
     notes: list[str] = field(default_factory=list)
 
     def check_vehicle(self, vehicle) -> None:
@@ -81,14 +86,18 @@ class Calibration:
 
     def config_changes(self) -> dict:
         """Estimator settings implied by the fit, by dotted name (``EstimatorConfig.with_settings``): the noise
-        floors from the residual σ."""
-        out = {}
+        floors from the residual σ, and the force-bias prior and vertical force error the fit measured."""
+        out: dict = {}
         if self.drag_sigma is not None:
             out["drag.sigma"] = tuple(float(s) for s in self.drag_sigma)
             out["drag.sigma_rel"] = 0.0
         if self.power_sigma is not None:
             out["power.sigma_abs"] = float(np.median(self.power_sigma))
             out["power.sigma_rel"] = 0.0
+        if self.force_bias_sigma is not None:
+            out["calibration.accel_bias_sigma"] = float(self.force_bias_sigma)
+        if self.thrust_sigma_rel is not None:
+            out["drag.thrust_sigma_rel"] = float(self.thrust_sigma_rel)
         return out
 
     # ------------------------------------------------------------------ file
@@ -118,6 +127,12 @@ class Calibration:
         ):
             if value is not None:
                 lines.append(f"{name} = {_num(value)}   # {comment}")
+        spreads = (("force_bias_sigma", self.force_bias_sigma, "m/s^2, per-flight horizontal force bias / mass "
+                    "(estimate: calibration.accel_bias_sigma)"),
+                   ("thrust_sigma_rel", self.thrust_sigma_rel, "of the weight, vertical force error per flight "
+                    "(estimate: drag.thrust_sigma_rel)"))
+        if any(v is not None for _, v, _ in spreads):
+            lines += ["", "[uncertainty]"] + [f"{n} = {_num(v)}   # {c}" for n, v, c in spreads if v is not None]
         if self.rbf is not None:
             lines += ["", "[drag.rbf]", '# v_r,B = W phi(f_e / sum(w)) / sum(phi), eqs. 17-20',
                       f"sigma = {_num(self.rbf.sigma)}", f"centres = {_num(self.rbf.centres)}",
@@ -166,6 +181,16 @@ def _array(source, table, key, shape, required=False):
     return arr
 
 
+def _sigma(source, table, key) -> float | None:
+    """An optional σ of the [uncertainty] table (absent in files written before it existed)."""
+    if not isinstance(table, dict) or key not in table:
+        return None
+    value = table[key]
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (math.isfinite(value) and value >= 0):
+        raise CalibrationError(f"{source}: field 'uncertainty.{key}': expected a number >= 0, got {value!r}")
+    return float(value)
+
+
 def load_calibration(path) -> Calibration:
     """Read and validate a calibration file; a bad file raises CalibrationError naming the field."""
     path = Path(path)
@@ -181,7 +206,7 @@ def load_calibration(path) -> Calibration:
     n = doc.get("rotors")
     if not isinstance(n, int) or n < 1:
         raise CalibrationError(f"{src}: field 'rotors': expected a positive integer, got {n!r}")
-    thrust, drag, power = (doc.get(k, {}) for k in ("thrust", "drag", "power"))
+    thrust, drag, power, spread = (doc.get(k, {}) for k in ("thrust", "drag", "power", "uncertainty"))
     scale = thrust.get("c_t_scale", 1.0)
     if not isinstance(scale, int | float) or not (0.2 < scale < 5) or not math.isfinite(scale):
         raise CalibrationError(f"{src}: field 'thrust.c_t_scale': expected a number in (0.2, 5), got {scale!r}")
@@ -198,6 +223,8 @@ def load_calibration(path) -> Calibration:
         power_beta=_array(f"{src} [power]", power, "beta", (n,)),
         power_sigma=_array(f"{src} [power]", power, "sigma", (n,)),
         power_model=str(power.get("model", "fm")),
+        force_bias_sigma=_sigma(src, spread, "force_bias_sigma"),
+        thrust_sigma_rel=_sigma(src, spread, "thrust_sigma_rel"),
     )
     if cal.power_model not in ("fm", "affine"):
         raise CalibrationError(f"{src}: field 'power.model': expected 'fm' or 'affine', got {cal.power_model!r}")
