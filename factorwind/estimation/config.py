@@ -55,6 +55,10 @@ class WindProcess:
                                          meaning="if set, each interval's horizontal walk density is the "
                                          "maximum-likelihood one over the drag fixes of this trailing window "
                                          "(causal; recorded flights; q_horizontal where the window cannot tell)")
+    widen_window: float | None = setting(None, unit="s", check=_POS_OR_NONE,
+                                         meaning="if set, online: where the drag fixes' innovations over this "
+                                         "trailing window exceed their chi-square 95 % bound, the horizontal "
+                                         "covariance gains their excess (fronts the walk does not allow)")
 
 
 @dataclass(frozen=True)

@@ -32,11 +32,13 @@ if TYPE_CHECKING:
 @dataclass
 class ConsiderSigmas:
     """The σ of each consider parameter that was added (None where it was not): force bias N, thrust N,
-    common power gain (1)."""
+    common power gain (1); ``widened``: the fraction of intervals whose horizontal σ the drag fixes'
+    innovations widened (``wind.widen_window``, online; None: off)."""
 
     force_bias: float | None = None
     thrust: float | None = None
     common_gain: float | None = None
+    widened: float | None = None
 
 
 def force_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Vehicle, cov_force: np.ndarray) -> np.ndarray:

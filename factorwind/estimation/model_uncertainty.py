@@ -35,6 +35,7 @@ from factors.drag_factor import drag_residual_with_parameters
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.consider import ConsiderSigmas, add_considers, over_gaps
 from factorwind.estimation.drag_models import DRAG_MODELS
+from factorwind.estimation.innovation_widening import widening
 from factorwind.estimation.inputs import GraphInputs
 
 if TYPE_CHECKING:
@@ -159,4 +160,8 @@ def all_considers(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: E
         model.from_file = from_file
     cov, sigmas = add_considers(wind, cov, inputs, cfg, vehicle, force_bias_estimated=force_bias_estimated,
                                 common_gain_sigma=common_gain)
-    return solved + over_gaps(cov - solved, causal=causal, held=held), sigmas, model
+    full = solved + over_gaps(cov - solved, causal=causal, held=held)
+    if causal and cfg.wind.widen_window is not None and inputs.drag is not None:
+        extra, widened = widening(inputs, vehicle, wind, full, cfg.wind.q_horizontal, cfg.wind.widen_window)
+        full, sigmas.widened = full + extra, float(np.mean(widened))
+    return full, sigmas, model
