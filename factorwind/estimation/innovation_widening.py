@@ -19,7 +19,6 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.stats import chi2
 
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.process_intensity import interval_winds
@@ -54,6 +53,8 @@ def widening(inputs: GraphInputs, vehicle: Vehicle, wind: np.ndarray, cov: np.nd
              ) -> tuple[np.ndarray, np.ndarray]:
     """(K,3,3) (m/s)² to add to the online covariance ``cov`` of ``wind`` (K,3) NED, and (K,) whether each
     interval was widened; ``q`` the horizontal walk density (m/s/√s), ``window`` s."""
+    from scipy.stats import chi2  # only when the widening is on: estimate does not import scipy.stats otherwise
+
     K = len(wind)
     out, widened = np.zeros((K, 3, 3)), np.zeros(K, dtype=bool)
     fixes = interval_winds(inputs, vehicle)
