@@ -70,7 +70,11 @@ def test_drag_fit_recovers_known_coefficients_and_per_flight_biases():
     # the force-bias prior is the spread of the flights' own biases: RMS over x, y and flights, per mass
     spread = np.sqrt(np.mean(np.square([0.02, -0.015, -0.01, 0.03])))
     assert priors["calibration.accel_bias_sigma"] == pytest.approx(spread / vehicle.mass, rel=0.02)
-    assert priors["drag.thrust_sigma_rel"] == pytest.approx(cal.drag_sigma[2] / vehicle.weight)
+    # the vertical force error is the RMS vertical residual over the weight (as factorwind calibrate's)
+    assert 0 < priors["drag.thrust_sigma_rel"] < 2e-3 / vehicle.weight
+    # both are written in the calibration file, which estimate reads
+    assert (cal.force_bias_sigma, cal.thrust_sigma_rel) == (priors["calibration.accel_bias_sigma"],
+                                                            priors["drag.thrust_sigma_rel"])
 
 
 def test_ukf_drag_refit_recovers_quadratic_drag():
