@@ -11,7 +11,8 @@ flight log v1 with the vehicle file converted from RotorPy's parameters:
 
 * training (wind truth used): calm and steady winds, circles and Lissajous curves, with yaw;
 * test (never used to fit anything): Dryden gusts on a circle, a gusty hover, a wind swinging at
-  1 rad/s on a figure of eight, and sharp random steps.
+  1 rad/s on a figure of eight, sharp random steps, and a gusty hover yawing 0.3 rad/s (the case
+  of ``estimate --self-calibration force_bias,drag`` with the vehicle file alone).
 
 The drag model (full D_l, airframe C_D S per axis, a force bias per training flight) is fitted on
 the training flights by least squares of the observed external force M a − f on the linear +
