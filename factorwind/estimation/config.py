@@ -184,6 +184,9 @@ class ConsistencySettings:
                               meaning="solves at most, each judged, with its faulty sources excluded or down-weighted")
     frozen_seconds: float = setting(0.5, unit="s", check=_POS,
                                     meaning="a rotor's ESC current or speed repeating one value this long is frozen")
+    reference_seconds: float = setting(10.0, unit="s", check=_NONNEG,
+                                       meaning="while a rotor is excluded, the others' power is referred to the "
+                                       "all-rotor estimate over this span before the exclusion (0: not referred)")
     contact_state: bool = setting(True, unit="", check=Check("bool"),
                                   meaning="with enabled: a contact-force state (body FRD) in the drag factors where "
                                   "a contact is found, written to /contact (else the contact's drag is down-weighted)")

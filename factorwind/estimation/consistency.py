@@ -56,7 +56,8 @@ Track = dict[int, np.ndarray] | list[dict[int, np.ndarray]]
 """Calibration variables' estimates (key → value): one for every state, or one per state."""
 
 
-def _at(track: Track, k: int) -> dict[int, np.ndarray]:
+def track_at(track: Track, k: int) -> dict[int, np.ndarray]:
+    """The calibration variables' estimates that state k used."""
     return track[k] if isinstance(track, list) else track
 
 
@@ -66,7 +67,7 @@ def _power_rows(builder: GraphBuilder, wind: np.ndarray, track: Track, n: int):
     for k, block in enumerate(builder.inputs.power):
         if block is None:
             continue
-        gain = _at(track, k).get(POWER_GAIN.key(int(builder.epoch[k]))) if builder.chains.power_gain else None
+        gain = track_at(track, k).get(POWER_GAIN.key(int(builder.epoch[k]))) if builder.chains.power_gain else None
         operating = builder.operating_point(k, wind[k])
         e, _, _ = whitened_residual(replace(block, huber_k=None), wind[k], gain, operating)
         rotor = np.zeros(len(block), dtype=int) if block.rotor is None else block.rotor
@@ -87,8 +88,8 @@ def _drag_rows(builder: GraphBuilder, wind: np.ndarray, track: Track):
         for key in factor.keys():
             if key == WIND.key(builder.k0 + k):
                 values.insert(key, wind[k])
-            elif key in _at(track, k):
-                values.insert(key, _at(track, k)[key])
+            elif key in track_at(track, k):
+                values.insert(key, track_at(track, k)[key])
             else:
                 values.insert(key, builder.initial(key))
         out[k], dof[k] = 2.0 * factor.error(values), factor.dim()

@@ -37,6 +37,7 @@ import numpy as np
 
 from factorwind.estimation.consistency import DRAG, Track, interval_statistics, rotor_source, window_sum, windowed_test
 from factorwind.estimation.inputs import GraphInputs, state_index
+from factorwind.estimation.rotor_reference import referred_power
 
 if TYPE_CHECKING:
     from factorwind.estimation.config import EstimatorConfig
@@ -67,6 +68,8 @@ class Verdict:
     excluded: np.ndarray
     drag_scale: np.ndarray
     episodes: list[Episode] = field(default_factory=list)
+    # (K, n) factors on the remaining rotors' measured power while a rotor is excluded (:mod:`.rotor_reference`)
+    power_scale: np.ndarray | None = None
 
     def asks_more(self, applied: Verdict | None, contact_state: bool = False) -> bool:
         """Whether this verdict excludes power samples ``applied`` does not, or down-weights drag again (with
@@ -80,7 +83,11 @@ class Verdict:
     def merged(self, later: Verdict) -> Verdict:
         """What to apply after ``later``'s solve: both verdicts' exclusions, each drag σ scaled by both."""
         flags = [sorted(set(a) | set(b)) for a, b in zip(self.flags, later.flags, strict=True)]
-        return Verdict(flags, later.scale, self.excluded | later.excluded, self.drag_scale * later.drag_scale)
+        power_scale = later.power_scale if self.power_scale is None else self.power_scale
+        if self.power_scale is not None and later.power_scale is not None:  # the later reference where it has one
+            power_scale = np.where(later.power_scale != 1.0, later.power_scale, self.power_scale)
+        return Verdict(flags, later.scale, self.excluded | later.excluded, self.drag_scale * later.drag_scale,
+                       power_scale=power_scale)
 
 
 def _run_lengths(x: np.ndarray, t: np.ndarray, causal: bool) -> np.ndarray:
@@ -115,6 +122,8 @@ def reweighted(inputs: GraphInputs, verdict: Verdict, scale_drag: bool = True) -
     """A copy of ``inputs`` without the excluded rotors' power samples and with the drag σ scaled per interval
     (not with ``scale_drag`` False: a contact-force state takes the contact instead, :mod:`.contact`)."""
     out = without_rotors(inputs, verdict.excluded)
+    if verdict.power_scale is not None:
+        out = with_power_scaled(out, verdict.power_scale)
     d = inputs.drag
     if scale_drag and d is not None and np.any(verdict.drag_scale > 1.0):
         s = verdict.drag_scale
@@ -137,6 +146,30 @@ def without_rotors(inputs: GraphInputs, excluded: np.ndarray) -> GraphInputs:
                                                                 "vh_speed") if getattr(block, name) is not None}
         power[k] = replace(block, **arrays) if keep.any() else None
     return replace(inputs, power=power)
+
+
+def with_power_scaled(inputs: GraphInputs, scale: np.ndarray) -> GraphInputs:
+    """A copy of ``inputs`` whose measured power (and its σ) of rotor i in interval k is multiplied by
+    ``scale`` (K, n)."""
+    power = list(inputs.power)
+    for k in np.flatnonzero((scale != 1.0).any(axis=1)):
+        block = power[k]
+        if block is None or block.rotor is None:
+            continue
+        s = scale[k][block.rotor]
+        arrays = {name: getattr(block, name) * s for name in ("p_meas", "sigma", "sigma_rest", "speed_meas")
+                  if getattr(block, name) is not None}
+        power[k] = replace(block, **arrays)
+    return replace(inputs, power=power)
+
+
+def from_onset(mask: np.ndarray, width: int) -> np.ndarray:
+    """``mask`` (K, n) with each run of True extended ``width`` intervals back: a frozen reading found once it
+    has repeated for ``width`` intervals began that long before (its onset is known in hindsight)."""
+    out = mask.copy()
+    for s in range(1, min(width, len(mask)) + 1):
+        out[:-s] |= mask[s:]
+    return out
 
 
 def cover_both(covariance: np.ndarray, flags: list[list[str]], drag_wind: np.ndarray,
@@ -217,8 +250,9 @@ def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorC
     fails = test.fails & judged[:, None]
     outlier = _rotor_decisions(test, n, c.rotor_outlier) & judged[:, None]
     excluded = outlier.copy()
+    onset = int(np.ceil(c.frozen_seconds * cfg.state_rate - 1e-9)) if causal else 0
     for mask in frozen.values():
-        excluded |= mask
+        excluded |= from_onset(mask, onset)
     flags: list[list[str]] = [[] for _ in range(K)]
     for name, mask in frozen.items():
         for k, i in zip(*np.nonzero(mask), strict=True):
@@ -235,7 +269,8 @@ def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorC
         drag_scale = np.where(contact, np.sqrt(np.nan_to_num(test.variance_ratio[:, d], nan=1.0)), 1.0)
         widened[contact, d] = False  # down-weighted instead
     scale = np.where(widened, np.nan_to_num(test.variance_ratio, nan=1.0), 1.0).max(axis=1, initial=1.0)
-    return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), episodes(flags, inputs))
+    power_scale = referred_power(builder, wind, track, excluded, c.reference_seconds) if excluded.any() else None
+    return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), episodes(flags, inputs), power_scale)
 
 
 def excluded_by(frozen: dict[str, np.ndarray], shape: tuple[int, ...]) -> np.ndarray:

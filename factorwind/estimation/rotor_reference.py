@@ -1,0 +1,90 @@
+"""The rotors left after an exclusion, referred to the estimate all rotors gave before it.
+
+Each rotor's power model has its own error (its figure of merit, its motor model): at the wind
+that all n rotors agree on, one rotor's power residuals have a non-zero mean and the others'
+mean cancels it.  When a faulty rotor's samples are excluded (:mod:`.monitor`), the remaining
+rotors' errors no longer cancel and the vertical wind moves by what the excluded rotor held: on
+the ``contact`` scenario's 20 s stuck current (seed 5) the vertical RMSE rose 1.35× with the
+rotor's samples dropped from the *fault-free* twin, the same as with the fault
+(docs/estimator.md).  So the remaining rotors' measured power is referred to the all-rotor
+estimate: over ``consistency.reference_seconds`` before the exclusion starts (intervals with no
+rotor excluded), rotor i's ratio Σ g_i P_model,i / Σ P_meas,i at the estimate (the ratio that
+makes its mean residual zero there) over the same ratio of all the rotors together, r_i, and
+during the exclusion its P_meas (and its σ with it) is multiplied by r_i.  Dividing by the
+rotors' common ratio keeps what they share (the estimate's own error over the reference: online,
+the filtered wind lags, and a ratio taken against it would carry that lag through the whole
+exclusion) and removes only their differences, so the remaining rotors keep the vertical wind
+all of them gave.  This is the power-gain chain's correction (gain = FM_file / FM_true,
+:func:`factors.power_factor.whitened_residual`) measured over a window instead of estimated, and
+it holds while the rotors' relative errors stay what they were (the same operating range; a
+hover's 20 s, not a climb after a hover).  Only the samples before the exclusion are used, so
+it is causal.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from factors.power_factor import evaluate_power
+from factorwind.estimation.consistency import Track, track_at
+from factorwind.estimation.symbols import POWER_GAIN
+
+if TYPE_CHECKING:
+    from factorwind.estimation.graph import GraphBuilder
+
+
+def _power_sums(builder: GraphBuilder, wind: np.ndarray, track: Track, intervals: np.ndarray):
+    """Per interval of ``intervals`` and rotor: Σ g P_model and Σ P_meas (W) over the normal-state samples."""
+    n = builder.n
+    model, meas = np.zeros((len(intervals), n)), np.zeros((len(intervals), n))
+    for row, k in enumerate(intervals):
+        block = builder.inputs.power[k]
+        if block is None or block.rotor is None:
+            continue
+        operating = builder.operating_point(k, wind[k])
+        assert operating is not None  # the block exists
+        p = evaluate_power(block, wind[k], horizontal_ref=operating.horizontal_ref).p
+        if builder.chains.power_gain:
+            gain = track_at(track, k).get(POWER_GAIN.key(int(builder.epoch[k])))
+            if gain is not None:
+                p = p * np.asarray(gain)[block.rotor]
+        use = operating.active
+        np.add.at(model[row], block.rotor[use], p[use])
+        np.add.at(meas[row], block.rotor[use], block.p_meas[use])
+    return model, meas
+
+
+def _runs(on: np.ndarray) -> list[tuple[int, int]]:
+    edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
+    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def referred_power(builder: GraphBuilder, wind: np.ndarray, track: Track, excluded: np.ndarray,
+                   seconds: float) -> np.ndarray:
+    """(K, n) factors for the measured power of the rotors not ``excluded`` (K, n) where some rotor is: each
+    rotor's Σ g P_model / Σ P_meas over ``seconds`` before the exclusion began, at the estimate ``wind`` (K,3)
+    NED m/s, over the same ratio of all rotors; 1 elsewhere, where the reference holds no samples of the
+    rotor, and with ``seconds`` 0."""
+    K, n = excluded.shape
+    scale = np.ones((K, n))
+    if seconds <= 0 or not excluded.any() or not builder.inputs.has_power:
+        return scale
+    any_out = np.asarray(excluded.any(axis=1), dtype=bool)
+    width = max(1, int(round(seconds / builder.inputs.dt)))
+    for a, b in _runs(any_out):
+        ref = np.arange(max(0, a - width), a)
+        ref = ref[~any_out[ref]]
+        if len(ref) == 0:
+            continue
+        model, meas = _power_sums(builder, wind, track, ref)
+        m, p = model.sum(axis=0), meas.sum(axis=0)
+        seen = p > 0
+        if not seen.any():
+            continue
+        # relative to all rotors' ratio: the part common to the rotors is the estimate's own error over the
+        # reference, which the all-rotor vertical wind carried and the remaining rotors must keep carrying
+        ratio = np.where(seen, m / np.where(seen, p, 1.0), 1.0) / (m[seen].sum() / p[seen].sum())
+        scale[a:b] = np.where(excluded[a:b], 1.0, ratio)
+    return scale
