@@ -37,7 +37,7 @@ import numpy as np
 
 from factorwind.estimation.consistency import DRAG, Track, interval_statistics, rotor_source, window_sum, windowed_test
 from factorwind.estimation.inputs import GraphInputs, state_index
-from factorwind.estimation.rotor_reference import referred_power
+from factorwind.estimation.rotor_reference import referred_power, with_power_scaled
 
 if TYPE_CHECKING:
     from factorwind.estimation.config import EstimatorConfig
@@ -145,21 +145,6 @@ def without_rotors(inputs: GraphInputs, excluded: np.ndarray) -> GraphInputs:
                                                                 "sigma", "area", "rotor", "sigma_rest", "speed_meas",
                                                                 "vh_speed") if getattr(block, name) is not None}
         power[k] = replace(block, **arrays) if keep.any() else None
-    return replace(inputs, power=power)
-
-
-def with_power_scaled(inputs: GraphInputs, scale: np.ndarray) -> GraphInputs:
-    """A copy of ``inputs`` whose measured power (and its σ) of rotor i in interval k is multiplied by
-    ``scale`` (K, n)."""
-    power = list(inputs.power)
-    for k in np.flatnonzero((scale != 1.0).any(axis=1)):
-        block = power[k]
-        if block is None or block.rotor is None:
-            continue
-        s = scale[k][block.rotor]
-        arrays = {name: getattr(block, name) * s for name in ("p_meas", "sigma", "sigma_rest", "speed_meas")
-                  if getattr(block, name) is not None}
-        power[k] = replace(block, **arrays)
     return replace(inputs, power=power)
 
 
@@ -271,6 +256,7 @@ def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorC
     scale = np.where(widened, np.nan_to_num(test.variance_ratio, nan=1.0), 1.0).max(axis=1, initial=1.0)
     power_scale = referred_power(builder, wind, track, excluded, c.reference_seconds) if excluded.any() else None
     return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), episodes(flags, inputs), power_scale)
+
 
 
 def excluded_by(frozen: dict[str, np.ndarray], shape: tuple[int, ...]) -> np.ndarray:

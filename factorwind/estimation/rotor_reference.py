@@ -23,6 +23,7 @@ it is causal.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -33,6 +34,7 @@ from factorwind.estimation.symbols import POWER_GAIN
 
 if TYPE_CHECKING:
     from factorwind.estimation.graph import GraphBuilder
+    from factorwind.estimation.inputs import GraphInputs
 
 
 def _power_sums(builder: GraphBuilder, wind: np.ndarray, track: Track, intervals: np.ndarray):
@@ -88,3 +90,23 @@ def referred_power(builder: GraphBuilder, wind: np.ndarray, track: Track, exclud
         ratio = np.where(seen, m / np.where(seen, p, 1.0), 1.0) / (m[seen].sum() / p[seen].sum())
         scale[a:b] = np.where(excluded[a:b], 1.0, ratio)
     return scale
+
+
+def with_power_scaled(inputs: GraphInputs, scale: np.ndarray | None, sigma: np.ndarray | None = None
+                      ) -> GraphInputs:
+    """A copy of ``inputs`` whose measured power of rotor i in interval k is multiplied by ``scale`` (K, n), its σ
+    by ``scale`` and ``sigma`` (K, n) (None: 1)."""
+    if scale is None and sigma is None:
+        return inputs
+    scale = np.ones_like(sigma) if scale is None else scale
+    sigma = np.ones_like(scale) if sigma is None else sigma
+    power = list(inputs.power)
+    for k in np.flatnonzero(((scale != 1.0) | (sigma != 1.0)).any(axis=1)):
+        block = power[k]
+        if block is None or block.rotor is None:
+            continue
+        s, w = scale[k][block.rotor], sigma[k][block.rotor]
+        arrays = {name: getattr(block, name) * (s if name == "p_meas" else s * w)
+                  for name in ("p_meas", "sigma", "sigma_rest", "speed_meas") if getattr(block, name) is not None}
+        power[k] = replace(block, **arrays)
+    return replace(inputs, power=power)

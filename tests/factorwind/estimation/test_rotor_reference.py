@@ -9,8 +9,8 @@ from synthetic import make_flight
 from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.measurements import build_inputs
-from factorwind.estimation.monitor import from_onset, with_power_scaled
-from factorwind.estimation.rotor_reference import referred_power
+from factorwind.estimation.monitor import from_onset
+from factorwind.estimation.rotor_reference import referred_power, with_power_scaled
 from factorwind.vehicle import bundled_vehicle
 
 NOISE = SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01)
