@@ -22,17 +22,20 @@ the observed variance ratio (the variance the residuals show against what the no
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import gtsam
 import numpy as np
 
-from factors.power_factor import whitened_residual
-from factorwind.estimation.symbols import POWER_GAIN, WIND
+from factors.momentum import NORMAL
+from factors.power_factor import PowerBlock, evaluate_power, whitened_residual
+from factorwind.estimation.symbols import CONTACT, DRAG_PARAMETERS, FORCE_BIAS, POWER_GAIN, WIND
 
 if TYPE_CHECKING:
     from factorwind.estimation.graph import GraphBuilder
+    from factorwind.estimation.inputs import GraphInputs
 
 DRAG = "drag"
 
@@ -62,12 +65,39 @@ def track_at(track: Track, k: int) -> dict[int, np.ndarray]:
 
 
 def _power_rows(builder: GraphBuilder, wind: np.ndarray, track: Track, n: int):
+    """Σ e² and counts (K, n) of the rotors' whitened power residuals at ``wind``, without Huber weights, over the
+    samples in the normal working state there; all blocks evaluated in one call of the power model."""
     K = builder.inputs.n_states
     sums, counts = np.zeros((K, n)), np.zeros((K, n))
+    stacked = stacked_power(builder.inputs)
+    if stacked is None:
+        return sums, counts
+    if builder.chains.power_gain:  # per-epoch gains from the track: the blocks one by one
+        return _power_rows_with_gain(builder, wind, track, sums, counts)
+    block, k = stacked
+    w = wind[k]
+    # the air-relative motion at each sample's own wind: the model then runs once, at zero wind
+    moved = replace(block, rotor_motion=block.rotor_motion - (block.world_to_rotor @ w[:, :, None])[:, :, 0],
+                    horizontal=True)
+    ev = evaluate_power(moved, np.zeros(3))
+    sigma = block.sigma
+    if block.sigma_rest is not None:  # the split σ at unit gain, as the factor evaluates it
+        assert block.speed_meas is not None and block.vh_speed is not None
+        sigma = np.hypot(block.sigma_rest, block.speed_meas - ev.dp_dvh * block.vh_speed)
+    e2 = ((ev.p - block.p_meas) / sigma) ** 2
+    use = ev.state == NORMAL
+    rotor = np.zeros(len(block), dtype=int) if block.rotor is None else block.rotor
+    cell = (k * n + rotor)[use]
+    return (np.bincount(cell, weights=e2[use], minlength=K * n).reshape(K, n),
+            np.bincount(cell, minlength=K * n).reshape(K, n).astype(float))
+
+
+def _power_rows_with_gain(builder: GraphBuilder, wind: np.ndarray, track: Track, sums: np.ndarray,
+                          counts: np.ndarray):
     for k, block in enumerate(builder.inputs.power):
         if block is None:
             continue
-        gain = track_at(track, k).get(POWER_GAIN.key(int(builder.epoch[k]))) if builder.chains.power_gain else None
+        gain = track_at(track, k).get(POWER_GAIN.key(int(builder.epoch[k])))
         operating = builder.operating_point(k, wind[k])
         e, _, _ = whitened_residual(replace(block, huber_k=None), wind[k], gain, operating)
         rotor = np.zeros(len(block), dtype=int) if block.rotor is None else block.rotor
@@ -77,10 +107,75 @@ def _power_rows(builder: GraphBuilder, wind: np.ndarray, track: Track, n: int):
     return sums, counts
 
 
+_STACKED: dict[int, tuple[weakref.ref, tuple[PowerBlock, np.ndarray] | None]] = {}
+
+_SAMPLE_FIELDS = ("world_to_rotor", "rotor_motion", "v_h", "p_meas", "sigma", "area", "rotor", "sigma_rest",
+                  "speed_meas", "vh_speed")
+
+
+def stacked_power(inputs: GraphInputs) -> tuple[PowerBlock, np.ndarray] | None:
+    """Every interval's power samples as one block, and each sample's interval (m,), or None without power;
+    kept per ``inputs`` (which never change once built)."""
+    hit = _STACKED.get(id(inputs))
+    if hit is not None and hit[0]() is inputs:
+        return hit[1]
+    blocks = [(k, b) for k, b in enumerate(inputs.power) if b is not None and len(b)]
+    out = None
+    if blocks:
+        first = blocks[0][1]
+        arrays: dict[str, np.ndarray | None] = {
+            name: np.concatenate([getattr(b, name) for _, b in blocks])
+            for name in _SAMPLE_FIELDS if all(getattr(b, name) is not None for _, b in blocks)}
+        if "rotor" not in arrays:
+            arrays["rotor"] = None
+        for name in ("sigma_rest", "speed_meas", "vh_speed"):
+            arrays.setdefault(name, None)
+        block = replace(first, **arrays)
+        out = block, np.concatenate([np.full(len(b), k) for k, b in blocks])
+    key = id(inputs)
+    _STACKED[key] = (weakref.ref(inputs, lambda _, key=key: _STACKED.pop(key, None)), out)  # type: ignore[misc]
+    return out
+
+
+def drag_residual_rows(builder: GraphBuilder, wind: np.ndarray, track: Track, contact: bool = True) -> np.ndarray:
+    """(K,3) the force drag models' residual s ⊙ (A W − b + f) − f + β + q(v̄; c) + C (body FRD, N) at ``wind``
+    (:func:`factors.drag_factor.drag_residual_with_parameters`, with the contact force C from ``track`` where the
+    graph holds one, unless ``contact`` is False), NaN where an interval has no drag factor; vectorised over the
+    intervals."""
+    d, K = builder.inputs.drag, builder.inputs.n_states
+    r = np.full((K, 3), np.nan)
+    if d is None:
+        return r
+    ok = np.flatnonzero(d.ok)
+    extra = np.zeros((len(ok), 12))  # β, s, c, C per interval
+    extra[:, 3:9] = builder.initial(DRAG_PARAMETERS.key(0))[None, :] if builder.chains.drag_parameters else \
+        np.r_[np.ones(3), builder.quad][None, :]
+    for row, k in enumerate(ok):
+        at, j = track_at(track, int(k)), int(builder.epoch[k])
+        if builder.chains.force_bias and FORCE_BIAS.key(j) in at:
+            extra[row, :3] = at[FORCE_BIAS.key(j)]
+        if builder.chains.drag_parameters and DRAG_PARAMETERS.key(j) in at:
+            extra[row, 3:9] = at[DRAG_PARAMETERS.key(j)]
+        if contact and builder.has_contact(int(k)) and CONTACT.key(builder.k0 + int(k)) in at:
+            extra[row, 9:] = at[CONTACT.key(builder.k0 + int(k))]
+    w, f = wind[ok], (np.zeros((len(ok), 3)) if d.force is None else d.force[ok])
+    lin = np.einsum("kij,kj->ki", d.A[ok], w) - d.b[ok] + f
+    v = np.einsum("kji,kj->ki", d.R_bn[ok], d.velocity[ok] - w)  # body-frame air-relative velocity
+    quad = -extra[:, 6:9] * v * np.linalg.norm(v, axis=1, keepdims=True)
+    r[ok] = extra[:, 3:6] * lin - f + extra[:, :3] + quad + extra[:, 9:]
+    return r
+
+
 def _drag_rows(builder: GraphBuilder, wind: np.ndarray, track: Track):
     K = builder.inputs.n_states
+    d = builder.inputs.drag
+    if d is not None and builder.drag_model.force_model:
+        r = drag_residual_rows(builder, wind, track)
+        ok = np.asarray(d.ok, bool)
+        chi = np.where(ok, np.sum((np.nan_to_num(r) / np.where(ok[:, None], d.sigma, 1.0)) ** 2, axis=1), 0.0)
+        return chi, np.where(ok, 3.0, 0.0)
     out, dof = np.zeros(K), np.zeros(K)
-    for k in range(K):
+    for k in range(K):  # other drag models: their factors' own errors
         factor = builder.drag_factor(k)
         if factor is None:
             continue
@@ -160,11 +255,11 @@ def windowed_test(stats: IntervalStatistics, power: PowerSums | None, width: int
     Drag: χ² / its quantile at ``false_alarm``.  Power, per rotor: the mean e² over the window /
     ``power_gate`` (σ² per sample; see the module's docstring for why not a χ² quantile).
     """
-    from scipy.stats import chi2  # here: scipy.stats takes a second to import and most runs never test
+    from scipy.special import chdtri  # the χ² quantile (scipy.stats would take 0.7 s to import)
 
     chi, dof = window_sum(stats.chi2, width, causal), window_sum(stats.dof, width, causal)
     with np.errstate(invalid="ignore", divide="ignore"):
-        gate = np.where(dof > 0, chi2.isf(false_alarm, np.maximum(dof, 1)), np.nan)
+        gate = np.where(dof > 0, chdtri(np.maximum(dof, 1), false_alarm), np.nan)
         ratio = np.where(dof > 0, chi / gate, np.nan)
         variance = np.where(dof > 0, chi / np.maximum(dof, 1), np.nan)
     names = list(stats.sources)

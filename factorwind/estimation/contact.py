@@ -24,12 +24,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from factors.drag_factor import drag_residual_with_parameters
-from factorwind.estimation.consistency import Track
+from factorwind.estimation.consistency import Track, drag_residual_rows
 from factorwind.estimation.monitor import CONTACT
 from factorwind.estimation.summary import ContactEpisode
 from factorwind.estimation.symbols import CONTACT as CONTACT_CHAIN
-from factorwind.estimation.symbols import DRAG_PARAMETERS, FORCE_BIAS
 
 if TYPE_CHECKING:
     from factorwind.estimation.config import EstimatorConfig
@@ -73,30 +71,17 @@ def with_contact(track: Track, estimated: dict[int, tuple[np.ndarray, np.ndarray
     return {**track, **forces}
 
 
-def _at(track: Track, k: int) -> dict[int, np.ndarray]:
-    return track[k] if isinstance(track, list) else track
-
-
 def drag_residuals(builder: GraphBuilder, wind: np.ndarray, track: Track) -> tuple[np.ndarray, np.ndarray]:
     """(K,3) the drag residual A W − b + β + q(v̄) (body FRD, N) at ``wind`` without any contact force, and (K,3)
     its noise σ (NaN where an interval has no drag factor, or the drag model is not a force model).
     ``track``: the calibration variables' estimates (force bias β, drag parameters)."""
     K = builder.inputs.n_states
-    r, sigma = np.full((K, 3), np.nan), np.full((K, 3), np.nan)
     d = builder.inputs.drag
     if d is None or not builder.drag_model.force_model:
-        return r, sigma
-    quad, zero, one = np.asarray(builder.quad, float), np.zeros(3), np.ones(3)
-    force = d.force if d.force is not None else np.zeros((K, 3))
-    for k in np.flatnonzero(d.ok):
-        at, j = _at(track, int(k)), int(builder.epoch[k])
-        bias = at.get(FORCE_BIAS.key(j), zero) if builder.chains.force_bias else zero
-        params = at.get(DRAG_PARAMETERS.key(j)) if builder.chains.drag_parameters else None
-        scale, coef = (one, quad) if params is None else (params[:3], params[3:])
-        r[k] = drag_residual_with_parameters(wind[k], bias, scale, coef, d.A[k], d.b[k], force[k], d.R_bn[k],
-                                             d.velocity[k])[0]
+        return np.full((K, 3), np.nan), np.full((K, 3), np.nan)
+    sigma = np.full((K, 3), np.nan)
     sigma[d.ok] = d.sigma[d.ok]
-    return r, sigma
+    return drag_residual_rows(builder, wind, track, contact=False), sigma
 
 
 def probability(residual: np.ndarray, variance: np.ndarray, sigma_contact: float, prior: float) -> np.ndarray:

@@ -192,3 +192,46 @@ def test_contact_series_is_written_and_read_back(pushed, tmp_path):
     np.testing.assert_allclose(back.force, s.contact.force)
     np.testing.assert_allclose(back.probability, s.contact.probability)
     np.testing.assert_allclose(back.covariance, s.contact.covariance)
+
+
+def test_the_vectorised_statistics_equal_the_factors_own_residuals(clean):
+    """The judge's rows (all power samples in one model call, the drag residuals as arrays) against each interval's
+    power factor kernel and drag factor error, with a force bias and a contact force held in some intervals."""
+    from dataclasses import replace
+
+    import gtsam
+
+    from factors.power_factor import whitened_residual
+    from factorwind.estimation.consistency import interval_statistics
+    from factorwind.estimation.graph import GraphBuilder
+    from factorwind.estimation.measurements import build_inputs
+    from factorwind.estimation.symbols import CONTACT as CONTACT_CHAIN
+    from factorwind.estimation.symbols import FORCE_BIAS, WIND
+
+    cfg = config(**{"calibration.force_bias_min_heading_range": 0.0})
+    inputs = build_inputs(clean, HEXA, cfg, causal=True)
+    K = inputs.n_states
+    held = np.zeros(K, bool)
+    held[40:50] = True
+    builder = GraphBuilder(inputs, cfg, HEXA, contact=held)
+    rng = np.random.default_rng(3)
+    wind = wind_fn(inputs.t_mid) + rng.normal(0.0, 0.3, (K, 3))
+    track = [{FORCE_BIAS.key(int(builder.epoch[k])): rng.normal(0.0, 0.1, 3)} for k in range(K)]
+    for k in np.flatnonzero(held):
+        track[k][CONTACT_CHAIN.key(builder.k0 + k)] = rng.normal(0.0, 5.0, 3)
+    stats, power = interval_statistics(builder, wind, track)
+    assert builder.chains.force_bias and power is not None
+    for k in range(K):
+        block = inputs.power[k]
+        if block is not None:
+            op = builder.operating_point(k, wind[k])
+            e, _, _ = whitened_residual(replace(block, huber_k=None), wind[k], None, op)
+            ref = np.bincount(block.rotor[op.active], weights=e[op.active] ** 2, minlength=builder.n)
+            assert np.allclose(power.sums[k], ref, rtol=1e-10, atol=1e-12)
+            assert np.array_equal(power.counts[k], np.bincount(block.rotor[op.active], minlength=builder.n))
+        factor = builder.drag_factor(k)
+        values = gtsam.Values()
+        for key in [] if factor is None else factor.keys():
+            values.insert(key, wind[k] if key == WIND.key(builder.k0 + k) else track[k][key])
+        chi = 0.0 if factor is None else 2.0 * factor.error(values)
+        assert stats.chi2[k, 0] == pytest.approx(chi, rel=1e-10, abs=1e-12)
