@@ -5,6 +5,7 @@
     python scripts/bench_faults.py --clean-seeds 2-22       # the false-flag check on all validation seeds
     python scripts/bench_faults.py --no-contact-state       # a contact's drag down-weighted instead of the state
     python scripts/bench_faults.py --state-cost --clean-seeds 2,3   # the state on contact-free flights: effect, cost
+    python scripts/bench_faults.py --judge-cost --clean-seeds 2,3   # the tests' cost on contact-free flights
 
 Calibrates as the demo does (``paper-training`` seed 7, 180 s), then per seed flies the ``contact``
 scenario (a 15 N push for 3 s, a 5 N tether for 20 s, a 50 N collision for 50 ms, rotor 2's
@@ -190,6 +191,46 @@ def state_cost(cal, clean_seeds):
               f"({100 * series / solve:.1f} %)")
 
 
+def judge_cost(cal, clean_seeds, repeats=3):
+    """The tests' cost on contact-free flights: estimate() online with them off, and the judge's own work at that
+    solution (the frozen-telemetry test, the judge, the /contact series), each the fastest of ``repeats`` runs so
+    that a machine shared with other jobs disturbs the ratio less than the totals."""
+    from importlib.resources import files
+
+    from factorwind.estimation.contact import contact_series
+    from factorwind.estimation.graph import GraphBuilder
+    from factorwind.estimation.measurements import build_inputs
+    from factorwind.estimation.monitor import frozen_rotors, judge
+    from factorwind.estimation.online import run_online
+    from factorwind.flightlog import read_flight
+    from factorwind.sim import simulate
+
+    flights = [("sample flight", read_flight(str(files("factorwind") / "data" / "sample-flight.mcap")))]
+    flights += [(f"paper-validation seed {s}", simulate("paper-validation", seed=s).flight()) for s in clean_seeds]
+    total = [0.0, 0.0, 0.0]
+    for name, flight in flights:
+        cfg = _config(flight, cal)
+        vehicle = cal.apply(flight.vehicle)
+        builder = GraphBuilder(build_inputs(flight, vehicle, cfg, causal=True, calibration=cal), cfg, vehicle)
+        r = run_online(builder, want=("now",))
+        off, solve, tests = np.inf, np.inf, np.inf
+        for _ in range(repeats):
+            off = min(off, run(flight, cal, "online", **{"consistency.enabled": False})[1])
+            tic = time.perf_counter()
+            run_online(builder, want=("now",))
+            solve = min(solve, time.perf_counter() - tic)
+            tic = time.perf_counter()
+            frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, True)
+            judge(builder, r.now, r.calibration_now, cfg, True, frozen)
+            contact_series(builder, r.now, r.now_cov, r.calibration_now, {}, cfg)
+            tests = min(tests, time.perf_counter() - tic)
+        total = [total[0] + off, total[1] + solve, total[2] + tests]
+        print(f"  {name}: estimate online, tests off {off:.3f} s; online solve {solve:.3f} s; the tests {tests:.4f} s "
+              f"({100 * tests / off:.1f} % of the estimate, {100 * tests / solve:.1f} % of the solve)")
+    print(f"  all: the tests {100 * total[2] / total[0]:.1f} % of the estimates, {100 * total[2] / total[1]:.1f} % of "
+          "the solves")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=seed_list, default=[3, 5], help="contact-scenario seeds (default 3,5)")
@@ -200,6 +241,8 @@ def main(argv=None):
     p.add_argument("--only-false-flags", action="store_true", help="only the fault-free flights")
     p.add_argument("--state-cost", action="store_true",
                    help="only the contact state's cost and effect on contact-free flights (sample, --clean-seeds)")
+    p.add_argument("--judge-cost", action="store_true",
+                   help="only the tests' cost on contact-free flights (sample, --clean-seeds), fastest of 3 runs")
     args = p.parse_args(argv)
     contact_state = not args.no_contact_state
     extra = {"consistency.contact_state": contact_state}
@@ -209,6 +252,9 @@ def main(argv=None):
     cal = calibrated()
     if args.state_cost:
         state_cost(cal, args.clean_seeds)
+        return 0
+    if args.judge_cost:
+        judge_cost(cal, args.clean_seeds)
         return 0
     for seed in [] if args.only_false_flags else args.seeds:
         flight = simulate("contact", seed=seed).flight()
