@@ -170,9 +170,9 @@ class SolverSettings:
 class ConsistencySettings:
     """The windowed consistency tests of each source and the sensor-fault tests (:mod:`.monitor`)."""
 
-    enabled: bool = setting(False, unit="", check=Check("bool"),
-                            meaning="judge the estimate: flags, widened covariance, faulty rotors excluded (off by "
-                            "default: it costs 9-17 % of the online solve on contact-free flights)")
+    enabled: bool = setting(True, unit="", check=Check("bool"),
+                            meaning="judge the estimate: flags, widened covariance, faulty rotors excluded, contacts "
+                            "held (it costs ~3 % of the online estimate on contact-free flights)")
     window: float = setting(1.0, unit="s", check=_POS, meaning="window of the consistency tests")
     false_alarm: float = setting(1e-4, unit="1", check=Check("fraction"),
                                  meaning="drag: false-alarm probability of one window's chi-square test")

@@ -15,7 +15,7 @@ from factorwind.vehicle import bundled_vehicle
 HEXA = bundled_vehicle("tomic2016-hexa")
 CFG = EstimatorConfig(noise=SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01)).with_settings(
     {"calibration.states": ("force_bias", "power_gain"),
-     "wind.q_horizontal": 0.6, "wind.q_vertical": 0.6})
+     "wind.q_horizontal": 0.6, "wind.q_vertical": 0.6, "consistency.enabled": False})
 
 SERIES = {"pose": Pose, "esc": Esc, "imu": Imu}
 
@@ -52,7 +52,8 @@ def assert_same(chunked, batch):
 def test_the_bundled_sample_read_in_windows_gives_the_whole_flight_estimate():
     flight = read_flight(SAMPLE, required=("/pose",))
     cfg = EstimatorConfig(noise=SensorNoise.from_metadata(flight.metadata.get("sensor_noise")))
-    cfg = cfg.with_settings({"sources": ("power", "drag")})
+    # the windowed path does not run the consistency tests (their re-solves need the whole flight)
+    cfg = cfg.with_settings({"sources": ("power", "drag"), "consistency.enabled": False})
     assert_same(estimate_online_file(SAMPLE, flight.vehicle, cfg, seconds=7.0),
                 estimate(flight, method="online", config=cfg))
 
