@@ -13,7 +13,9 @@ current stuck for 20 s, over the ``gusts`` flight) and its twin without the faul
 both (power + drag, the calibration's settings), with the consistency tests on.  Per fault it
 prints: the largest wind error in the fault's window (+2 s) minus the twin's (m/s, horizontal
 and vertical), when the first flag came after the fault's start (s), the 2σ coverage in the
-window; for the stuck ESC the vertical RMSE over the window against the twin's.  Then drag only:
+window; for the stuck ESC the vertical RMSE over the window against the twin's; for a contact the vertical
+2σ coverage in the window, the twin's, and that of the extra vertical error (the error minus the twin's: what
+the contact added).  Then drag only:
 the push window's 2σ coverage and its flag.  Then false flags: on the twin, on ``steps`` and on
 ``paper-validation`` flights (``--clean-seeds``, default 2-4), and the real-time factor with the
 tests on and off.  With the contact-force state (``consistency.contact_state``, on unless
@@ -132,6 +134,11 @@ def fault_rows(s, twin_s, flight, twin):
             rmse = np.sqrt(np.mean(e[win, 2] ** 2)) / np.sqrt(np.mean(e0[win, 2] ** 2))
             row += f"; vertical RMSE {rmse:.2f}x the twin's"
         elif f["kind"] in ("push", "tether", "collision"):
+            e_z, e0_z = errors(s, flight)[win, 2], errors(twin_s, twin)[win, 2]
+            bound = 2 * s.sigma[win, 2]
+            row += f"; vertical 2σ coverage {np.mean(np.abs(e_z) < bound):.2f} (twin " \
+                   f"{np.mean(np.abs(e0_z) < 2 * twin_s.sigma[win, 2]):.2f}), of the extra vertical error " \
+                   f"{np.mean(np.abs(e_z - e0_z) < bound):.2f}"
             row += contact_figures(s, f)
         rows.append(row)
     return rows
