@@ -93,3 +93,14 @@ def test_a_stuck_rotor_excluded_keeps_the_vertical_of_all_rotors(flights, method
     unreferred = _vertical_rmse(estimate(stuck, method=method, config=config(**{"consistency.reference_seconds": 0})))
     assert _vertical_rmse(s) <= 1.2 * base + 0.01
     assert unreferred > 1.5 * base  # the test can fail: without the reference the remaining rotors' bias shows
+
+
+def test_a_frozen_reading_is_excluded_from_its_onset_online_and_flagged_when_found(flights):
+    _, stuck = flights
+    s = estimate(stuck, method="online", config=config())
+    frozen = [e for e in s.summary.flag_episodes if e.flag == "rotor 1 current frozen"]
+    # flagged where the test fired (0.5 s into the run, less the ESC's delay, at an interval's start), not back-dated
+    assert frozen and STUCK[0] < frozen[0].start <= STUCK[0] + 0.5
+    on = (stuck.esc.t >= STUCK[0]) & (stuck.esc.t < STUCK[1])
+    # every sample of the constant run is out, the 0.5 s before the flag too (whole intervals: at most 0.6 s more)
+    assert on.sum() <= s.summary.excluded_power_samples <= on.sum() + 0.6 * 500 / 6
