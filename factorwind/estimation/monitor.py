@@ -7,7 +7,8 @@ frozen-telemetry test of :func:`frozen_rotors` and decides per wind-state interv
   (a stuck or zero-filled channel), or whose power test fails while the other rotors' pass
   (its mean e² above ``consistency.rotor_outlier`` × their median), has a sensor fault: flagged
   ``"rotor i current frozen"`` / ``"rotor i inconsistent"`` and its power samples excluded in a
-  second solve (``excluded``);
+  second solve (``excluded``; a frozen reading from its onset, known once it is found), the other
+  rotors' power referred to the estimate all rotors gave before (:mod:`.rotor_reference`);
 * drag failing together with most rotors, or within one window before they fail:
   ``"contact"`` (the power factors do not depend on an external force, the drag factors do: the
   wind the drag pulls the estimate to is not the power's);
@@ -256,7 +257,6 @@ def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorC
     scale = np.where(widened, np.nan_to_num(test.variance_ratio, nan=1.0), 1.0).max(axis=1, initial=1.0)
     power_scale = referred_power(builder, wind, track, excluded, c.reference_seconds) if excluded.any() else None
     return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), episodes(flags, inputs), power_scale)
-
 
 
 def excluded_by(frozen: dict[str, np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
