@@ -199,9 +199,9 @@ def state_cost(cal, clean_seeds):
 
 
 def judge_cost(cal, clean_seeds, repeats=3):
-    """The tests' cost on contact-free flights: estimate() online with them off, and the judge's own work at that
-    solution (the frozen-telemetry test, the judge, the /contact series), each the fastest of ``repeats`` runs so
-    that a machine shared with other jobs disturbs the ratio less than the totals."""
+    """The tests' cost on contact-free flights: estimate() with them off, and the judge's own work at that
+    solution (the frozen-telemetry test, the judge, the /contact series), online and smoothed, each the fastest of
+    ``repeats`` runs so that a machine shared with other jobs disturbs the ratio less than the totals."""
     from importlib.resources import files
 
     from factorwind.estimation.contact import contact_series
@@ -214,28 +214,26 @@ def judge_cost(cal, clean_seeds, repeats=3):
 
     flights = [("sample flight", read_flight(str(files("factorwind") / "data" / "sample-flight.mcap")))]
     flights += [(f"paper-validation seed {s}", simulate("paper-validation", seed=s).flight()) for s in clean_seeds]
-    total = [0.0, 0.0, 0.0]
-    for name, flight in flights:
-        cfg = _config(flight, cal)
-        vehicle = cal.apply(flight.vehicle)
-        builder = GraphBuilder(build_inputs(flight, vehicle, cfg, causal=True, calibration=cal), cfg, vehicle)
-        r = run_online(builder, want=("now",))
-        off, solve, tests = np.inf, np.inf, np.inf
-        for _ in range(repeats):
-            off = min(off, run(flight, cal, "online", **{"consistency.enabled": False})[1])
-            tic = time.perf_counter()
-            run_online(builder, want=("now",))
-            solve = min(solve, time.perf_counter() - tic)
-            tic = time.perf_counter()
-            frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, True)
-            judge(builder, r.now, r.calibration_now, cfg, True, frozen)
-            contact_series(builder, r.now, r.now_cov, r.calibration_now, {}, cfg)
-            tests = min(tests, time.perf_counter() - tic)
-        total = [total[0] + off, total[1] + solve, total[2] + tests]
-        print(f"  {name}: estimate online, tests off {off:.3f} s; online solve {solve:.3f} s; the tests {tests:.4f} s "
-              f"({100 * tests / off:.1f} % of the estimate, {100 * tests / solve:.1f} % of the solve)")
-    print(f"  all: the tests {100 * total[2] / total[0]:.1f} % of the estimates, {100 * total[2] / total[1]:.1f} % of "
-          "the solves")
+    for method in ("online", "smooth"):
+        causal, total = method == "online", [0.0, 0.0]
+        for name, flight in flights:
+            cfg = _config(flight, cal)
+            vehicle = cal.apply(flight.vehicle)
+            builder = GraphBuilder(build_inputs(flight, vehicle, cfg, causal=causal, calibration=cal), cfg, vehicle)
+            off, tests = np.inf, np.inf
+            for _ in range(repeats):
+                s, seconds = run(flight, cal, method, **{"consistency.enabled": False})
+                off = min(off, seconds)
+                track = run_online(builder, want=()).calibration_now if causal else {}
+                tic = time.perf_counter()
+                frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, causal)
+                judge(builder, s.wind, track, cfg, causal, frozen)
+                contact_series(builder, s.wind, s.covariance, track, {}, cfg)
+                tests = min(tests, time.perf_counter() - tic)
+            total = [total[0] + off, total[1] + tests]
+            print(f"  {name} {method}: estimate with the tests off {off:.3f} s; the tests {tests:.4f} s "
+                  f"({100 * tests / off:.1f} %)")
+        print(f"  all {method}: the tests {100 * total[1] / total[0]:.1f} % of the estimates")
 
 
 def main(argv=None):
@@ -249,7 +247,8 @@ def main(argv=None):
     p.add_argument("--state-cost", action="store_true",
                    help="only the contact state's cost and effect on contact-free flights (sample, --clean-seeds)")
     p.add_argument("--judge-cost", action="store_true",
-                   help="only the tests' cost on contact-free flights (sample, --clean-seeds), fastest of 3 runs")
+                   help="only the tests' cost on contact-free flights (sample, --clean-seeds), fastest of 3 runs, "
+                   "online and smoothed")
     args = p.parse_args(argv)
     contact_state = not args.no_contact_state
     extra = {"consistency.contact_state": contact_state}
