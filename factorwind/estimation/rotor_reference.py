@@ -3,10 +3,9 @@
 Each rotor's power model has its own error (its figure of merit, its motor model): at the wind
 that all n rotors agree on, one rotor's power residuals have a non-zero mean and the others'
 mean cancels it.  When a faulty rotor's samples are excluded (:mod:`.monitor`), the remaining
-rotors' errors no longer cancel and the vertical wind moves by what the excluded rotor held: on
-the ``contact`` scenario's 20 s stuck current (seed 5) the vertical RMSE rose 1.35× with the
-rotor's samples dropped from the *fault-free* twin, the same as with the fault
-(docs/estimator.md).  So the remaining rotors' measured power is referred to the all-rotor
+rotors' errors no longer cancel and the vertical wind moves by what the excluded rotor held, as
+much with the rotor's samples dropped from a fault-free flight as with the fault
+(docs/estimator.md measures it).  So the remaining rotors' measured power is referred to the all-rotor
 estimate: over ``consistency.reference_seconds`` before the exclusion starts (intervals with no
 rotor excluded), rotor i's ratio Σ g_i P_model,i / Σ P_meas,i at the estimate (the ratio that
 makes its mean residual zero there) over the same ratio of all the rotors together, r_i, and
