@@ -5,6 +5,7 @@
     python scripts/bench_faults.py --clean-seeds 2-22       # the false-flag check on all validation seeds
     python scripts/bench_faults.py --no-contact-state       # a contact's drag down-weighted instead of the state
     python scripts/bench_faults.py --state-cost --clean-seeds 2,3   # the state on contact-free flights: effect, cost
+    python scripts/bench_faults.py --judge-cost --clean-seeds 2,3   # the tests' cost on contact-free flights
 
 Calibrates as the demo does (``paper-training`` seed 7, 180 s), then per seed flies the ``contact``
 scenario (a 15 N push for 3 s, a 5 N tether for 20 s, a 50 N collision for 50 ms, rotor 2's
@@ -12,7 +13,9 @@ current stuck for 20 s, over the ``gusts`` flight) and its twin without the faul
 both (power + drag, the calibration's settings), with the consistency tests on.  Per fault it
 prints: the largest wind error in the fault's window (+2 s) minus the twin's (m/s, horizontal
 and vertical), when the first flag came after the fault's start (s), the 2σ coverage in the
-window; for the stuck ESC the vertical RMSE over the window against the twin's.  Then drag only:
+window; for the stuck ESC the vertical RMSE over the window against the twin's; for a contact the vertical
+2σ coverage in the window, the twin's, and that of the extra vertical error (the error minus the twin's: what
+the contact added).  Then drag only:
 the push window's 2σ coverage and its flag.  Then false flags: on the twin, on ``steps`` and on
 ``paper-validation`` flights (``--clean-seeds``, default 2-4), and the real-time factor with the
 tests on and off.  With the contact-force state (``consistency.contact_state``, on unless
@@ -131,6 +134,11 @@ def fault_rows(s, twin_s, flight, twin):
             rmse = np.sqrt(np.mean(e[win, 2] ** 2)) / np.sqrt(np.mean(e0[win, 2] ** 2))
             row += f"; vertical RMSE {rmse:.2f}x the twin's"
         elif f["kind"] in ("push", "tether", "collision"):
+            e_z, e0_z = errors(s, flight)[win, 2], errors(twin_s, twin)[win, 2]
+            bound = 2 * s.sigma[win, 2]
+            row += f"; vertical 2σ coverage {np.mean(np.abs(e_z) < bound):.2f} (twin " \
+                   f"{np.mean(np.abs(e0_z) < 2 * twin_s.sigma[win, 2]):.2f}), of the extra vertical error " \
+                   f"{np.mean(np.abs(e_z - e0_z) < bound):.2f}"
             row += contact_figures(s, f)
         rows.append(row)
     return rows
@@ -190,6 +198,44 @@ def state_cost(cal, clean_seeds):
               f"({100 * series / solve:.1f} %)")
 
 
+def judge_cost(cal, clean_seeds, repeats=3):
+    """The tests' cost on contact-free flights: estimate() with them off, and the judge's own work at that
+    solution (the frozen-telemetry test, the judge, the /contact series), online and smoothed, each the fastest of
+    ``repeats`` runs so that a machine shared with other jobs disturbs the ratio less than the totals."""
+    from importlib.resources import files
+
+    from factorwind.estimation.contact import contact_series
+    from factorwind.estimation.graph import GraphBuilder
+    from factorwind.estimation.measurements import build_inputs
+    from factorwind.estimation.monitor import frozen_rotors, judge
+    from factorwind.estimation.online import run_online
+    from factorwind.flightlog import read_flight
+    from factorwind.sim import simulate
+
+    flights = [("sample flight", read_flight(str(files("factorwind") / "data" / "sample-flight.mcap")))]
+    flights += [(f"paper-validation seed {s}", simulate("paper-validation", seed=s).flight()) for s in clean_seeds]
+    for method in ("online", "smooth"):
+        causal, total = method == "online", [0.0, 0.0]
+        for name, flight in flights:
+            cfg = _config(flight, cal)
+            vehicle = cal.apply(flight.vehicle)
+            builder = GraphBuilder(build_inputs(flight, vehicle, cfg, causal=causal, calibration=cal), cfg, vehicle)
+            off, tests = np.inf, np.inf
+            for _ in range(repeats):
+                s, seconds = run(flight, cal, method, **{"consistency.enabled": False})
+                off = min(off, seconds)
+                track = run_online(builder, want=()).calibration_now if causal else {}
+                tic = time.perf_counter()
+                frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, causal)
+                judge(builder, s.wind, track, cfg, causal, frozen)
+                contact_series(builder, s.wind, s.covariance, track, {}, cfg)
+                tests = min(tests, time.perf_counter() - tic)
+            total = [total[0] + off, total[1] + tests]
+            print(f"  {name} {method}: estimate with the tests off {off:.3f} s; the tests {tests:.4f} s "
+                  f"({100 * tests / off:.1f} %)")
+        print(f"  all {method}: the tests {100 * total[1] / total[0]:.1f} % of the estimates")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=seed_list, default=[3, 5], help="contact-scenario seeds (default 3,5)")
@@ -200,6 +246,9 @@ def main(argv=None):
     p.add_argument("--only-false-flags", action="store_true", help="only the fault-free flights")
     p.add_argument("--state-cost", action="store_true",
                    help="only the contact state's cost and effect on contact-free flights (sample, --clean-seeds)")
+    p.add_argument("--judge-cost", action="store_true",
+                   help="only the tests' cost on contact-free flights (sample, --clean-seeds), fastest of 3 runs, "
+                   "online and smoothed")
     args = p.parse_args(argv)
     contact_state = not args.no_contact_state
     extra = {"consistency.contact_state": contact_state}
@@ -209,6 +258,9 @@ def main(argv=None):
     cal = calibrated()
     if args.state_cost:
         state_cost(cal, args.clean_seeds)
+        return 0
+    if args.judge_cost:
+        judge_cost(cal, args.clean_seeds)
         return 0
     for seed in [] if args.only_false_flags else args.seeds:
         flight = simulate("contact", seed=seed).flight()

@@ -174,9 +174,9 @@ class SolverSettings:
 class ConsistencySettings:
     """The windowed consistency tests of each source and the sensor-fault tests (:mod:`.monitor`)."""
 
-    enabled: bool = setting(False, unit="", check=Check("bool"),
-                            meaning="judge the estimate: flags, widened covariance, faulty rotors excluded (off by "
-                            "default: it costs 9-17 % of the online solve on contact-free flights)")
+    enabled: bool = setting(True, unit="", check=Check("bool"),
+                            meaning="judge the estimate: flags, widened covariance, faulty rotors excluded, contacts "
+                            "held (it costs ~3 % of the online estimate, ~1 % smoothed, on contact-free flights)")
     window: float = setting(1.0, unit="s", check=_POS, meaning="window of the consistency tests")
     false_alarm: float = setting(1e-4, unit="1", check=Check("fraction"),
                                  meaning="drag: false-alarm probability of one window's chi-square test")
@@ -188,6 +188,9 @@ class ConsistencySettings:
                               meaning="solves at most, each judged, with its faulty sources excluded or down-weighted")
     frozen_seconds: float = setting(0.5, unit="s", check=_POS,
                                     meaning="a rotor's ESC current or speed repeating one value this long is frozen")
+    reference_seconds: float = setting(10.0, unit="s", check=_NONNEG,
+                                       meaning="while a rotor is excluded, the others' power is referred to the "
+                                       "all-rotor estimate over this span before the exclusion (0: not referred)")
     contact_state: bool = setting(True, unit="", check=Check("bool"),
                                   meaning="with enabled: a contact-force state (body FRD) in the drag factors where "
                                   "a contact is found, written to /contact (else the contact's drag is down-weighted)")
