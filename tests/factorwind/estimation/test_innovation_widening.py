@@ -13,7 +13,9 @@ HEXA = bundled_vehicle("tomic2016-hexa")
 CFG = EstimatorConfig(noise=SensorNoise(accel=0.05, current=0.05, rotor_speed=1.0, velocity=0.01),
                       sources=("drag",)).with_settings(
     {"drag.sigma": (0.01, 0.01, 1.0), "drag.sigma_rel": 0.0, "calibration.model_drag_scale_sigma": 0.0,
-     "calibration.model_drag_area_sigma": 0.0, "calibration.states": (), "calibration.accel_bias_sigma": 0.0})
+     "calibration.model_drag_area_sigma": 0.0, "calibration.states": (), "calibration.accel_bias_sigma": 0.0,
+     # the consistency tests widen a lagging front's σ too (by their own test): this is the widening alone
+     "consistency.enabled": False})
 FRONT = 10.0  # s
 
 
