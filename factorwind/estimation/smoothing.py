@@ -45,25 +45,36 @@ class SmoothResult:
 
 
 def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, max_iterations: int, tol: float,
-                 progress: Progress | None = None) -> tuple[gtsam.Values, int]:
+                 progress: Progress | None = None, ordering: list | None = None) -> tuple[gtsam.Values, int]:
     """Gauss–Newton with a halving line search; stops when the largest wind step is below ``tol`` (m/s).
 
-    Returns the solution (gtsam.Values) and the iterations taken.
+    ``ordering``: a list holding the elimination order (a ``gtsam.Ordering``) or empty, then filled with
+    the COLAMD order GTSAM's ``optimize()`` would compute; the graph's structure does not change while
+    it iterates (re-freezing replaces factors on the same keys), so one order serves every step (the
+    same steps, bit for bit).  The callers replace every power factor after it returns (re-freezing), so
+    the factors' warm starts do not see the error a last, forced step skips.  Returns the solution
+    (gtsam.Values) and the iterations taken.
     """
+    ordering = [] if ordering is None else ordering
     error = graph.error(values)
     iterations = 0
     while iterations < max_iterations:
         iterations += 1
-        delta = graph.linearize(values).optimize()
+        linear = graph.linearize(values)
+        if not ordering:
+            ordering.append(gtsam.Ordering.ColamdGaussianFactorGraph(linear))
+        delta = linear.optimize(ordering[0])
+        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(0, K, max(1, K // 200)))
         step = 1.0
         while True:
             trial = values.retract(delta if step == 1.0 else delta.scale(step))
+            if step < 1e-3 and step * max_step < tol:
+                break  # taken whatever its error, and the last step: its error would go unused
             trial_error = graph.error(trial)
             if trial_error <= error * (1 + 1e-12) or step < 1e-3:
                 break
             step *= 0.5
         values, error = trial, trial_error
-        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(0, K, max(1, K // 200)))
         if progress is not None:
             progress.update(1)
         if step * max_step < tol:
@@ -137,9 +148,9 @@ def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict |
             if chain_of(key) is POWER_GAIN and values.exists(key):
                 solve_graph.add(gtsam.PriorFactorVector(key, value, gtsam.noiseModel.Isotropic.Sigma(len(value), 1e-6)))
     graphs = [graph] if solve_graph is graph else [graph, solve_graph]
-    iterations = 0
+    iterations, ordering = 0, []  # one elimination order for every round
     for _ in range(solver.max_rounds):
-        values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress)
+        values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress, ordering)
         iterations += n
         changed, moved = flight.refreeze(values, graphs)
         if changed == 0 and moved < 0.01:
