@@ -326,6 +326,36 @@ def _streamable(args) -> bool:
     return "drag" not in [s.strip() for s in states] and not passes
 
 
+def _probe(path, present: set[str]):
+    """(Flight with the metadata, vehicle and /esc whole, the range (deg) of /pose's heading or None) in one
+    read of the file: the source check judges /esc over the flight, the force-bias gate the heading's range."""
+    from types import SimpleNamespace
+
+    from factorwind.estimation.chunked import SampleWindow, heading_range_chunks
+    from factorwind.flightlog import Flight, iter_chunks, read_flight
+    from factorwind.flightlog.reader import topic_gaps
+
+    topics = tuple(t for t in ("/pose", "/esc") if t in present)
+    if "/pose" not in topics:  # the estimate's read names what is missing
+        return read_flight(path, required=(), topics=topics), None
+    esc, first = SampleWindow(), []
+
+    def kept(chunks):
+        for chunk in chunks:
+            if not first:
+                first.append(chunk)
+            esc.add(SimpleNamespace(esc=chunk.esc))
+            yield chunk
+
+    spread = heading_range_chunks(kept(iter_chunks(path, seconds=60.0, required=(), topics=topics)))
+    base = first[0]
+    probe = Flight(path=base.path, t0_ns=base.t0_ns, metadata=base.metadata, vehicle_toml=base.vehicle_toml)
+    probe.esc = esc.series.get("esc")  # type: ignore[assignment]
+    if probe.esc is not None:
+        probe.gaps["/esc"] = topic_gaps(path, "/esc", probe.esc.t)
+    return probe, spread
+
+
 def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:
     """``--method online`` alone: the flight read in windows (memory bounded by a window, not the flight).
 
@@ -345,7 +375,7 @@ def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:
     sources_given = args.sources is not None
     bar.step("read the flight")
     present = {t for t, (n, _) in topic_summary(args.flight).items() if n}
-    probe = read_flight(args.flight, required=(), topics=("/esc",) if "/esc" in present else ())
+    probe, heading_range = _probe(args.flight, present)
     if args.vehicle:  # replaces the attachment (an invalid one is then a warning)
         probe.use_vehicle(resolve_vehicle(args.vehicle))
     vehicle = probe.vehicle
@@ -372,7 +402,7 @@ def _stream_online_and_write(args, methods, mcap, csv, bar) -> list:
         progress = tqdm(desc="estimate (online)", unit=" states", leave=False, dynamic_ncols=True)
     try:
         series = estimate_online_file(args.flight, vehicle, config, calibration, seconds=_STREAM_SECONDS,
-                                      topics=topics, progress=progress)
+                                      topics=topics, progress=progress, heading_range=heading_range)
     finally:
         if progress is not None:
             progress.close()

@@ -3,21 +3,18 @@
     series = estimate_online_file("flight.mcap", vehicle, config)            # or
     series = estimate_online_chunks(iter_chunks(path, seconds=10), vehicle, config)
 
-The same estimates as :func:`factorwind.estimation.estimate` with ``method="online"``
-on the whole flight: the wind-state grid starts where the whole flight's would
-(the later of the /pose and thrust starts) and ends where it would (when the
-data end); blocks of ``block_seconds`` of intervals are built with
-:func:`~factorwind.estimation.measurements.build_inputs` from the samples since
-``history`` s before the block, and go one state at a time into one persistent
-iSAM2 fixed-lag smoother.  The causal filters (second-order Butterworth, decay rate 2π f_c / √2) start
-again at each window; ``history`` (default 8 / f_c of the lowest cutoff, at least 1.5 s) is long enough for
-their start to decay below 1e-15 of the signal before the block's first sample, and the
-samples are binned as the whole flight's grid bins them, which leaves the
-estimates equal to the whole-flight run's to well below their printed
-precision (``tests/factorwind/estimation/test_chunked.py``).  The
-force-bias gate needs the whole flight's heading range: the file form reads
-/pose once for it first.  Only the samples since the oldest window are held,
-plus the (K,3) winds and (K,3,3) covariances of the result.
+The same estimates as :func:`factorwind.estimation.estimate` with ``method="online"`` on the whole flight:
+the wind-state grid starts where the whole flight's would (the later of the /pose and thrust starts) and
+ends where it would (when the data end); blocks of ``block_seconds`` of intervals are built with
+:func:`~factorwind.estimation.measurements.build_inputs` from the samples since ``history`` s before the
+block, and go one state at a time into one persistent iSAM2 fixed-lag smoother.  The causal filters
+(second-order Butterworth, decay rate 2π f_c / √2) start again at each window; ``history`` (default 8 / f_c
+of the lowest cutoff, at least 1.5 s) is long enough for their start to decay below 1e-15 of the signal
+before the block's first sample, and the samples are binned as the whole flight's grid bins them, which leaves the
+estimates equal to the whole-flight run's to well below their printed precision
+(``tests/factorwind/estimation/test_chunked.py``).  The force-bias gate needs the whole flight's heading
+range: the file form reads /pose for it first (or is given it).  Only the samples since the oldest window
+are held, plus the (K,3) winds and (K,3,3) covariances of the result.
 """
 
 from __future__ import annotations
@@ -290,9 +287,10 @@ def heading_range_chunks(chunks: Iterable[Flight]) -> float:
 def estimate_online_file(path: str | Path, vehicle: Vehicle, config: EstimatorConfig,
                          calibration: Calibration | None = None, *, seconds: float = 10.0,
                          block_seconds: float = 60.0, topics: tuple[str, ...] = ("/pose", "/esc", "/imu"),
-                         progress: Progress | None = None) -> WindSeries:
+                         progress: Progress | None = None, heading_range: float | None = None) -> WindSeries:
     """The ``online`` method over the MCAP at ``path``, read in windows of ``seconds``, built in blocks of
-    ``block_seconds`` of intervals: /pose first for the force-bias gate, then ``topics`` together."""
+    ``block_seconds`` of intervals: /pose first for the force-bias gate (unless ``heading_range``, deg,
+    gives it: :func:`heading_range_chunks` of an earlier read), then ``topics`` together."""
     from pathlib import Path as _Path
 
     from factorwind.flightlog import iter_chunks
@@ -300,7 +298,8 @@ def estimate_online_file(path: str | Path, vehicle: Vehicle, config: EstimatorCo
     path = _Path(path)
     cfg, note = config, None
     if "force_bias" in config.calibration.states and config.calibration.force_bias_min_heading_range:
-        spread = heading_range_chunks(iter_chunks(path, seconds=60.0, required=("/pose",), topics=("/pose",)))
+        spread = heading_range if heading_range is not None else heading_range_chunks(
+            iter_chunks(path, seconds=60.0, required=("/pose",), topics=("/pose",)))
         cfg, note = gate_force_bias(config, spread)
     series = estimate_online_chunks(iter_chunks(path, seconds=seconds, required=("/pose",), topics=topics),
                                     vehicle, cfg, calibration, block_seconds=block_seconds, path=path,

@@ -373,6 +373,12 @@ def _describe(counts: dict[str, tuple[int, str]]) -> str:
     return ", ".join(listed) if listed else "no messages"
 
 
+def topic_gaps(path: str | Path, topic: str, t: np.ndarray) -> list[tuple[float, float]]:
+    """The gaps in ``topic``'s sample times ``t`` (s) as :func:`read_flight` finds and warns of them: for a
+    series joined from :func:`iter_chunks`' windows, which report none."""
+    return _gaps(Path(path), topic, t)
+
+
 def _gaps(path: Path, topic: str, t: np.ndarray) -> list[tuple[float, float]]:
     """Gaps in ``t`` (s): steps longer than GAP_FACTOR median periods and GAP_MIN_S."""
     if len(t) < 2:
