@@ -33,6 +33,9 @@ def new_fixed_lag_smoother(solver: SolverSettings) -> gtsam.IncrementalFixedLagS
     params = gtsam.ISAM2Params()
     params.setRelinearizeThreshold(solver.relinearize_threshold)
     params.relinearizeSkip = solver.relinearize_skip
+    # the window marginalises a state's factors out at every update; without reusing their slots iSAM2's
+    # factor list grows with the flight (and its updates slow down with it)
+    params.findUnusedFactorSlots = True
     return gtsam.IncrementalFixedLagSmoother(solver.lag, params)
 
 
