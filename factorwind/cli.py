@@ -11,9 +11,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 import warnings
+
+# Before numpy loads OpenBLAS: the verbs' linear algebra is small blocks (3×3 covariances, per-sample
+# rotations), on which OpenBLAS's threads spin more than they help (docs/performance.md); a user's own
+# setting is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from factorwind import __version__, commands
 from factorwind.errors import FactorwindError, FlightLogWarning
