@@ -331,14 +331,15 @@ def _probe(path, present: set[str]):
     read of the file: the source check judges /esc over the flight, the force-bias gate the heading's range."""
     from types import SimpleNamespace
 
-    from factorwind.estimation.chunked import SampleWindow, heading_range_chunks
+    from factorwind.estimation.chunked import heading_range_chunks
+    from factorwind.estimation.sample_window import SampleWindow
     from factorwind.flightlog import Flight, iter_chunks, read_flight
     from factorwind.flightlog.reader import topic_gaps
 
     topics = tuple(t for t in ("/pose", "/esc") if t in present)
     if "/pose" not in topics:  # the estimate's read names what is missing
         return read_flight(path, required=(), topics=topics), None
-    esc, first = SampleWindow(), []
+    esc, first = SampleWindow(), [Flight()][:0]
 
     def kept(chunks):
         for chunk in chunks:

@@ -33,6 +33,7 @@ from factorwind.estimation.measurements import build_inputs, power_filter_delay
 from factorwind.estimation.model_uncertainty import all_considers
 from factorwind.estimation.online import Progress, new_fixed_lag_smoother, online_step
 from factorwind.estimation.run import gate_force_bias, power_counts
+from factorwind.estimation.sample_window import SampleWindow
 from factorwind.estimation.series import WindSeries
 from factorwind.estimation.solver_errors import graph_error
 from factorwind.estimation.summary import GraphSummary, PowerCounts, drag_counts
@@ -47,71 +48,12 @@ if TYPE_CHECKING:
     from factorwind.estimation.config import EstimatorConfig
     from factorwind.vehicle import Vehicle
 
-_SERIES = ("pose", "esc", "imu", "external_wrench", "collective_thrust")
 _MARGIN = 0.5  # s of data past a block's last need (filter delay) before it is built: interpolation brackets
 
 
 def default_history(cfg: EstimatorConfig) -> float:
     """s of samples before a block: 8 / f_c of the lowest causal cutoff (its start decays below 1e-15)."""
     return max(1.5, 8.0 / min(cfg.power.esc_cutoff, cfg.power.rotor_accel_cutoff))
-
-
-class SampleWindow:
-    """The recent samples of each series of a flight read in windows (``Flight`` windows appended in order)."""
-
-    def __init__(self) -> None:
-        self.series: dict[str, object] = {}
-
-    def add(self, chunk: Flight) -> None:
-        """Append the samples of ``chunk`` (a window of :func:`~factorwind.flightlog.iter_chunks`)."""
-        for name in _SERIES:
-            new = getattr(chunk, name, None)
-            if new is None or len(new.t) == 0:
-                continue
-            old = self.series.get(name)
-            self.series[name] = new if old is None else _join(old, new)
-
-    def end(self, name: str) -> float:
-        """Time (s) of the newest sample of series ``name`` (−inf without one)."""
-        s = self.series.get(name)
-        return float(s.t[-1]) if s is not None else -np.inf  # type: ignore[attr-defined]
-
-    def start(self, name: str) -> float:
-        """Time (s) of the oldest held sample of series ``name`` (+inf without one)."""
-        s = self.series.get(name)
-        return float(s.t[0]) if s is not None else np.inf  # type: ignore[attr-defined]
-
-    def trim(self, since: float) -> None:
-        """Drop samples before ``since`` (s), keeping two of each series for interpolation."""
-        for name, s in self.series.items():
-            keep = s.t >= since  # type: ignore[attr-defined]
-            keep[-2:] = True
-            if not keep.all():
-                self.series[name] = _select(s, keep)
-
-    def flight(self, path: Path | None) -> Flight:
-        """The held samples as a :class:`Flight` (the arrays are shared, not copied)."""
-        f = Flight(path=path)
-        for name, s in self.series.items():
-            setattr(f, name, s)
-        return f
-
-
-def _arrays(s) -> dict[str, np.ndarray]:
-    n = len(s.t)
-    return {f.name: v for f in dataclasses.fields(s)
-            if isinstance(v := getattr(s, f.name), np.ndarray) and v.shape[:1] == (n,)}
-
-
-def _join(a, b):
-    old, new = _arrays(a), _arrays(b)
-    if set(old) != set(new):
-        raise EstimationError(f"{type(a).__name__}: fields {sorted(set(old) ^ set(new))} are in some windows only")
-    return dataclasses.replace(a, **{k: np.concatenate([old[k], new[k]]) for k in old})
-
-
-def _select(s, keep: np.ndarray):
-    return dataclasses.replace(s, **{k: v[keep] for k, v in _arrays(s).items()})
 
 
 @dataclasses.dataclass
@@ -170,13 +112,13 @@ class ChunkedOnline:
         self.result, self.held = _Result(), None  # held: the considered covariance of the last interval
 
     def _thrust(self) -> str:
-        return "esc" if "esc" in self.window.series or "collective_thrust" not in self.window.series \
+        return "esc" if "esc" in self.window.parts or "collective_thrust" not in self.window.parts \
             else "collective_thrust"
 
     def add(self, chunk: Flight) -> None:
         """Append a window's samples and estimate every block of intervals whose data are complete."""
         self.window.add(chunk)
-        if self.t0 is None and "pose" in self.window.series and self._thrust() in self.window.series:
+        if self.t0 is None and "pose" in self.window.parts and self._thrust() in self.window.parts:
             self.t0 = max(self.window.start("pose"), self.window.start(self._thrust()))
         if self.t0 is None:
             return
@@ -184,14 +126,14 @@ class ChunkedOnline:
         while True:
             end = self.t0 + (self.k + self.block) * self.dt
             need = end + delay + _MARGIN
-            streams = ["pose", self._thrust()] + [s for s in ("imu", "external_wrench") if s in self.window.series]
+            streams = ["pose", self._thrust()] + [s for s in ("imu", "external_wrench") if s in self.window.parts]
             if min(self.window.end(s) for s in streams) <= need:
                 return
             self._run_block(self.block, last=False)
 
     def finish(self) -> WindSeries:
         """Estimate the intervals left (up to where the data end) and return the whole series."""
-        if self.t0 is None or "pose" not in self.window.series:
+        if self.t0 is None or "pose" not in self.window.parts:
             raise EstimationError(f"{self.path}: topic /pose and /esc (or /collective_thrust): no samples to "
                                   "estimate from")
         t1 = min(self.window.end("pose"), self.window.end(self._thrust()))
@@ -216,7 +158,7 @@ class ChunkedOnline:
         try:
             for j in range(m):
                 tic = time.perf_counter()
-                online_step(self.smoother, builder, j, self.latest)
+                online_step(self.smoother, builder, j, self.latest, window=False)
                 wind[j] = self.latest[WIND]
                 cov[j] = self.smoother.marginalCovariance(WIND.key(k0 + j))
                 r.seconds.append(time.perf_counter() - tic)

@@ -40,11 +40,12 @@ def new_fixed_lag_smoother(solver: SolverSettings) -> gtsam.IncrementalFixedLagS
 
 
 def online_step(smoother: gtsam.IncrementalFixedLagSmoother, builder: GraphBuilder, k: int,
-                latest: dict[Chain, np.ndarray]) -> tuple[gtsam.Values, list[int]]:
+                latest: dict[Chain, np.ndarray], window: bool = True) -> tuple[gtsam.Values | None, list[int]]:
     """Add local state k of ``builder`` to ``smoother``; returns the estimate (gtsam.Values) and the new keys.
 
     ``latest`` maps each chain to its newest estimate: it starts the new variables and judges the
-    power samples' operating states, and is updated here.
+    power samples' operating states, and is updated here.  ``window`` False: only the new keys are
+    estimated (the same numbers) and None is returned in place of the whole window's estimate.
     """
     state = builder.state(k, latest.get(WIND))
     graph = gtsam.NonlinearFactorGraph()
@@ -58,6 +59,10 @@ def online_step(smoother: gtsam.IncrementalFixedLagSmoother, builder: GraphBuild
         stamps[key] = now
     stamps.update(_kept_in_window(smoother, builder, state.factors, now, stamps))
     smoother.update(graph, values, stamps)  # type: ignore[arg-type]  # the stub wants SupportsInt keys
+    if not window:
+        for key in state.keys:
+            latest[chain_of(key)] = smoother.calculateEstimateVector(key)
+        return None, state.keys
     est = smoother.calculateEstimate()
     for key in state.keys:
         latest[chain_of(key)] = est.atVector(key)
@@ -114,6 +119,7 @@ def run_online(builder: GraphBuilder, progress: Progress | None = None,
     for k in range(K):
         tic = time.perf_counter()
         est, _ = online_step(smoother, builder, k, latest)
+        assert est is not None  # asked for the window's estimate
         j_cal = int(builder.epoch[k])
         for key in [c.key(j) for c in CALIBRATION_CHAINS for j in (j_cal - 1, j_cal) if j >= 0]:
             if est.exists(key):

@@ -148,7 +148,7 @@ def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict |
             if chain_of(key) is POWER_GAIN and values.exists(key):
                 solve_graph.add(gtsam.PriorFactorVector(key, value, gtsam.noiseModel.Isotropic.Sigma(len(value), 1e-6)))
     graphs = [graph] if solve_graph is graph else [graph, solve_graph]
-    iterations, ordering = 0, []  # one elimination order for every round
+    iterations, ordering = 0, [gtsam.Ordering()][:0]  # one elimination order for every round
     for _ in range(solver.max_rounds):
         values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress, ordering)
         iterations += n
