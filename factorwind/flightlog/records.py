@@ -23,7 +23,6 @@ import io
 import struct
 import zlib
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -132,12 +131,9 @@ def scan_records(
         return keys[cid]
 
     loose: list[tuple[str, int, bytes]] = []  # messages outside chunks: (key, log_time, data)
-    chunk: tuple[Future, int] | None = None  # the chunk being read: its decompression and file offset
-    done: tuple[Future, int, dict[int, bytes]] | None = None  # a chunk read whole, with its message indexes
+    chunk: tuple[bytes, int] | None = None  # decompressed records and the chunk's file offset
     indexes: dict[int, bytes] = {}
     offset = f.tell()
-    # a chunk decompresses (zstd and the CRC run without the GIL) while the one before it is handed out
-    pool = ThreadPoolExecutor(max_workers=1)
     try:
         while True:
             head = f.read(_RECORD.size)
@@ -153,34 +149,28 @@ def scan_records(
                 offset += _RECORD.size + length
                 continue
             if chunk is not None:
-                done, chunk, indexes = (*chunk, indexes), None, {}
+                yield from _chunk_pieces(path, chunk, indexes, scan, key)
+                chunk, indexes = None, {}
             if opcode in (OP_DATA_END, OP_FOOTER):
                 break
             if opcode == 0:
                 raise FlightLogError(f"{path}: corrupt MCAP file near byte offset {offset}: opcode 0 is not a record")
             body = _read_body(path, f, offset, length)
             if opcode == OP_CHUNK:
-                chunk = (pool.submit(_decompress, path, offset, body), offset)
-            if done is not None:
-                yield from _chunk_pieces(path, (done[0].result(), done[1]), done[2], scan, key)
-                done = None
-            if opcode == OP_MESSAGE:
+                chunk = (_decompress(path, offset, body), offset)
+            elif opcode == OP_MESSAGE:
                 cid, _, log_time = _MESSAGE.unpack_from(body)
                 scan.counts[cid] = scan.counts.get(cid, 0) + 1
                 scan.first_ns.setdefault(cid, log_time)
                 if (name := key(cid)) is not None:
                     loose.append((name, log_time, body[_MESSAGE_HEADER:]))
-            elif opcode != OP_CHUNK:
+            else:
                 _other_record(path, offset, opcode, body, scan)
             offset += _RECORD.size + length
-        if done is not None:
-            yield from _chunk_pieces(path, (done[0].result(), done[1]), done[2], scan, key)
         if chunk is not None:
-            yield from _chunk_pieces(path, (chunk[0].result(), chunk[1]), indexes, scan, key)
+            yield from _chunk_pieces(path, chunk, indexes, scan, key)
     except CORRUPT as exc:
         raise FlightLogError(f"{path}: corrupt MCAP file near byte offset {offset}: {exc}") from exc
-    finally:
-        pool.shutdown(wait=False, cancel_futures=True)
     for name in dict.fromkeys(k for k, _, _ in loose):
         mine = [(t, d) for k, t, d in loose if k == name]
         lengths = np.array([len(d) for _, d in mine], dtype=np.int64)
@@ -198,15 +188,7 @@ def _read_body(path: Path, f: BinaryIO, offset: int, length: int) -> bytes:
 
 
 def _decompress(path: Path, offset: int, body: bytes) -> bytes:
-    """The records of a Chunk body, decompressed and checked against the chunk's CRC (a damaged one raises
-    FlightLogError naming its offset)."""
-    try:
-        return _decompressed(path, offset, body)
-    except CORRUPT as exc:
-        raise FlightLogError(f"{path}: corrupt MCAP file near byte offset {offset}: {exc}") from exc
-
-
-def _decompressed(path: Path, offset: int, body: bytes) -> bytes:
+    """The records of a Chunk body, decompressed and checked against the chunk's CRC."""
     _, _, size, crc, n = _CHUNK_HEAD.unpack_from(body)
     compression = body[_CHUNK_HEAD.size : _CHUNK_HEAD.size + n].decode()
     at = _CHUNK_HEAD.size + n
