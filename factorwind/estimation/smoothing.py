@@ -45,25 +45,19 @@ class SmoothResult:
 
 
 def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, max_iterations: int, tol: float,
-                 progress: Progress | None = None, ordering: list | None = None) -> tuple[gtsam.Values, int]:
+                 progress: Progress | None = None) -> tuple[gtsam.Values, int]:
     """Gauss–Newton with a halving line search; stops when the largest wind step is below ``tol`` (m/s).
 
-    ``ordering``: a list holding the elimination order (a ``gtsam.Ordering``) or empty, then filled with
-    the COLAMD order GTSAM's ``optimize()`` would compute; the graph's structure does not change while
-    it iterates (re-freezing replaces factors on the same keys), so one order serves every step (the
-    same steps, bit for bit).  The callers replace every power factor after it returns (re-freezing), so
-    the factors' warm starts do not see the error a last, forced step skips.  Returns the solution
-    (gtsam.Values) and the iterations taken.
+    A step halved below 1e-3 is taken whatever its error; when it also ends the solve its error is not
+    evaluated (a pass over the flight that would go unused: the callers replace every power factor after
+    this returns, so no factor's warm start misses it).  Returns the solution (gtsam.Values) and the
+    iterations taken.
     """
-    ordering = [] if ordering is None else ordering
     error = graph.error(values)
     iterations = 0
     while iterations < max_iterations:
         iterations += 1
-        linear = graph.linearize(values)
-        if not ordering:
-            ordering.append(gtsam.Ordering.ColamdGaussianFactorGraph(linear))
-        delta = linear.optimize(ordering[0])
+        delta = graph.linearize(values).optimize()
         max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(0, K, max(1, K // 200)))
         step = 1.0
         while True:
@@ -148,9 +142,9 @@ def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict |
             if chain_of(key) is POWER_GAIN and values.exists(key):
                 solve_graph.add(gtsam.PriorFactorVector(key, value, gtsam.noiseModel.Isotropic.Sigma(len(value), 1e-6)))
     graphs = [graph] if solve_graph is graph else [graph, solve_graph]
-    iterations, ordering = 0, [gtsam.Ordering()][:0]  # one elimination order for every round
+    iterations = 0
     for _ in range(solver.max_rounds):
-        values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress, ordering)
+        values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress)
         iterations += n
         changed, moved = flight.refreeze(values, graphs)
         if changed == 0 and moved < 0.01:
