@@ -339,7 +339,8 @@ def _probe(path, present: set[str]):
     topics = tuple(t for t in ("/pose", "/esc") if t in present)
     if "/pose" not in topics:  # the estimate's read names what is missing
         return read_flight(path, required=(), topics=topics), None
-    esc, first = SampleWindow(), [Flight()][:0]
+    esc = SampleWindow()
+    first: list[Flight] = []  # the first window: the flight's metadata, vehicle and t0
 
     def kept(chunks):
         for chunk in chunks:
