@@ -16,18 +16,24 @@ def map_paths(out: Path) -> tuple[Path, Path, Path]:
     return out / f"{MAP_PREFIX}.npz", out / f"{MAP_PREFIX}.mcap", out / f"{MAP_PREFIX}.json"
 
 
-def fuse(out: Path, results: list[dict], options: dict[str, object], quiet: bool = True) -> dict:
-    """Run ``factorwind map`` over ``results`` (flight records with ``name``, ``key``, ``result``, ``flight``).
+def fuse(out: Path, results: list[dict], options: dict[str, object], quiet: bool = True, solver=None) -> dict:
+    """Make what ``factorwind map`` makes of ``results`` (records with ``name``, ``key``, ``result``, ``flight``).
 
     ``options``: {dest: value} of the map verb's own options (grid, prior,
     time windows, ...).  Each estimate takes its positions from its flight
     (``--flight RESULT=FLIGHT``), as the map verb would from the estimate's
-    ``source_flight``.  The map is written through temporaries and renamed
+    ``source_flight``; the estimates are read from the flights' parts
+    (:mod:`factorwind.campaign.parts`), which hold what the map verb would
+    read.  ``solver``: solves each time bin (:func:`~factorwind.mapping.build_map`;
+    None: in this process).  The map is written through temporaries and renamed
     into place; returns the map's record with ``status`` ``done`` or
     ``skipped`` (same inputs and options as the map already there).
     Raises :class:`~factorwind.errors.FactorwindError` as ``factorwind map`` does.
     """
+    from factorwind.campaign.parts import current_part
     from factorwind.campaign.worker import parse_verb
+    from factorwind.commands.map import make_map
+    from factorwind.mapping.samples import samples_from_tracks
 
     npz, mcap, record = map_paths(out)
     key = map_key([(r["name"], r["key"]) for r in results], options, __version__)
@@ -45,7 +51,8 @@ def fuse(out: Path, results: list[dict], options: dict[str, object], quiet: bool
         setattr(args, dest, value)
     tmp_npz, tmp_mcap = prefix.with_name(prefix.name + ".npz"), prefix.with_name(prefix.name + ".mcap")
     try:
-        args._run(args)
+        tracks = [current_part(out, r) for r in results]  # made by the workers; a missing one is made here
+        make_map(args, lambda show: samples_from_tracks(tracks, args.thin), solver=solver)
         os.replace(tmp_npz, npz)
         os.replace(tmp_mcap, mcap)
     finally:

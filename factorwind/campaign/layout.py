@@ -2,6 +2,7 @@
 
     OUT/flights/NAME.wind.mcap   the flight's estimate, as ``factorwind estimate`` writes it
     OUT/flights/NAME.wind.json   its record: content key, wall time, real-time factor, worker
+    OUT/flights/NAME.map-part.npz its part of the map (:mod:`factorwind.campaign.parts`)
     OUT/map.npz, OUT/map.mcap    the fused map, as ``factorwind map -o OUT/map`` writes it
     OUT/map.json                 the map's record (its key)
     OUT/campaign.json            the report: every flight's status, error, timing; the map
@@ -71,7 +72,7 @@ def remove_partials(out: Path, names: list[str]) -> int:
     folder = out / "flights"
     if not folder.is_dir():
         return 0
-    heads = tuple(h for n in names for h in (f".{n}.wind.", f"..{n}.wind."))
+    heads = tuple(h for n in names for h in (f".{n}.wind.", f"..{n}.wind.", f".{n}.map-part."))
     removed = 0
     for f in folder.iterdir():
         if f.name.startswith(heads) and ".partial" in f.name:

@@ -88,7 +88,8 @@ def plan_tasks(campaign: Campaign) -> list[FlightTask]:
     files = {d: str(v) for d, v in named.items() if v is not None and Path(str(v)).is_file()}
     digest = settings_digest(campaign.estimate, files)
     out = str(campaign.out.resolve())
-    return [FlightTask(str(f.resolve()), n, out, digest, dict(campaign.estimate)) for n, f in names.items()]
+    part = campaign.map_options is not None
+    return [FlightTask(str(f.resolve()), n, out, digest, dict(campaign.estimate), part) for n, f in names.items()]
 
 
 @contextmanager
@@ -199,7 +200,7 @@ def run_campaign(campaign: Campaign) -> dict:
             raise
         finally:
             bar.close()
-    return _finish(campaign, records, tasks, cluster, started)
+        return _finish(campaign, records, tasks, cluster, started, _map_solver(client))
 
 
 @contextmanager
@@ -246,15 +247,23 @@ def _namespace(options: dict[str, object]):
     return Namespace(**options)
 
 
+def _map_solver(client):
+    """The map's halves on two of the cluster's workers (:mod:`factorwind.campaign.mapsolve`); None with one."""
+    from factorwind.campaign.mapsolve import two_worker_solver
+
+    workers = sorted(client.scheduler_info().get("workers", {}))
+    return two_worker_solver(client, workers) if len(workers) >= 2 else None
+
+
 def _finish(campaign: Campaign, records: dict[str, dict], tasks: list[FlightTask], cluster: dict,
-            started: float) -> dict:
+            started: float, solver=None) -> dict:
     from factorwind.campaign.fusion import fuse
 
     good = [records[t.name] for t in tasks if records[t.name]["status"] in ("done", "skipped")]
     map_record = None
     if campaign.map_options is not None and good:
         try:
-            map_record = fuse(campaign.out, good, campaign.map_options)
+            map_record = fuse(campaign.out, good, campaign.map_options, solver=solver)
         except FactorwindError as exc:
             _report(campaign, records, tasks, cluster, started, {"status": "failed", "error": str(exc)})
             raise

@@ -32,7 +32,8 @@ class FlightTask:
 
     ``estimate``: {dest: value} of the estimate verb's options (``method``,
     ``calibration``, ...); ``settings_sha256``: their digest from
-    :func:`~factorwind.campaign.hashing.settings_digest`.
+    :func:`~factorwind.campaign.hashing.settings_digest`; ``map_part``: also
+    make the flight's part of the map (:mod:`factorwind.campaign.parts`).
     """
 
     flight: str
@@ -40,6 +41,7 @@ class FlightTask:
     out: str
     settings_sha256: str
     estimate: dict[str, object] = field(default_factory=dict)
+    map_part: bool = False
 
 
 @lru_cache(maxsize=1)
@@ -106,7 +108,8 @@ def estimate_flight(task: FlightTask) -> dict:
     key = flight_key(digest, task.settings_sha256, __version__)
     old = read_record(record)
     if old is not None and old.get("key") == key and result.is_file():
-        return {**old, "flight": task.flight, "result": str(result), "status": "skipped"}
+        skipped = {**old, "flight": task.flight, "result": str(result), "status": "skipped"}
+        return {**skipped, "map_part_seconds": _map_part(task, skipped)}
     record.unlink(missing_ok=True)
     tmp = partial_path(result)
     try:
@@ -128,4 +131,22 @@ def estimate_flight(task: FlightTask) -> dict:
              "peak_rss_mib": _peak_rss_mib(), "warnings": caught,
              "finished": datetime.now(UTC).isoformat(timespec="seconds")}
     write_json(record, entry)
-    return {**entry, "status": "done"}
+    return {**entry, "status": "done", "map_part_seconds": _map_part(task, entry)}
+
+
+def _map_part(task: FlightTask, entry: dict) -> float | None:
+    """Make the flight's part of the map unless it is current; seconds it took (None: not asked or not made).
+
+    A flight whose result cannot be placed (e.g. no /pose) gets no part: the
+    map then reads it itself and reports the error as ``factorwind map`` would.
+    """
+    if not task.map_part:
+        return None
+    from factorwind.campaign.parts import current_part
+
+    start = time.perf_counter()
+    try:
+        current_part(Path(task.out), entry)
+    except FactorwindError:
+        return None
+    return round(time.perf_counter() - start, 3)

@@ -121,60 +121,83 @@ def _pairs(items):
     return out
 
 
-def run(args):
-    import numpy as np
+def make_map(args, read_samples, solver=None):
+    """Build the map of ``args`` (the map verb's namespace) and write its files; returns (map, samples).
 
-    from factorwind.mapping import build_map, load_samples, write_mcap, write_npz
+    ``read_samples(show)`` returns the :class:`~factorwind.mapping.MapSamples`
+    (``show``: progress on a terminal); ``solver``: as
+    :func:`~factorwind.mapping.build_map` takes it.  Every output is written
+    beside its target and renamed together at the end.
+    """
+    from factorwind.mapping import build_map, write_mcap, write_npz
     from factorwind.mapping.figures import plot_paths, write_plots
     from factorwind.outputs import OutputSet
-    from factorwind.vehicle import resolve_vehicle
 
     config = config_from_args(args)
+    out = Path(args.output)
+    npz, mcap = out.with_name(out.name + ".npz"), out.with_name(out.name + ".mcap")
+    show = not args.quiet and sys.stderr.isatty()
+    with OutputSet() as outs:  # every output checked before the map is built, renamed together after
+        tmp_npz, tmp_mcap = outs.add(npz, "-o"), outs.add(mcap, "-o")
+        pngs = [outs.add(p, "--plot") for p in plot_paths(args.plot)] if args.plot else []
+        samples = read_samples(show)
+        wmap = build_map(samples, config, progress=show, solver=solver)
+        write_npz(tmp_npz, wmap)
+        write_mcap(tmp_mcap, wmap)
+        if pngs:
+            write_plots(pngs, wmap)
+    return wmap, samples
+
+
+def run(args):
+    from factorwind.mapping import load_samples
+    from factorwind.mapping.figures import plot_paths
+    from factorwind.vehicle import resolve_vehicle
+
+    config_from_args(args)  # a bad option fails before any input is read
     out = Path(args.output)
     npz, mcap = out.with_name(out.name + ".npz"), out.with_name(out.name + ".mcap")
     inputs = {Path(p).resolve() for p in args.inputs}
     if npz.resolve() in inputs or mcap.resolve() in inputs:
         raise FactorwindError(f"{args.output}: the output would overwrite an input")
-    show = not args.quiet and sys.stderr.isatty()
     vehicle = resolve_vehicle(args.vehicle) if args.vehicle else None
-    with OutputSet() as outs:  # every output checked before the map is built, renamed together after
-        tmp_npz, tmp_mcap = outs.add(npz, "-o"), outs.add(mcap, "-o")
-        pngs = [outs.add(p, "--plot") for p in plot_paths(args.plot)] if args.plot else []
-        samples = load_samples(args.inputs, _pairs(args.flight), vehicle, args.thin, progress=show)
-        wmap = build_map(samples, config, progress=show)
-        write_npz(tmp_npz, wmap)
-        write_mcap(tmp_mcap, wmap)
-        if pngs:
-            write_plots(pngs, wmap)
-    plots = plot_paths(args.plot) if args.plot else []
+    wmap, samples = make_map(
+        args, lambda show: load_samples(args.inputs, _pairs(args.flight), vehicle, args.thin, progress=show)
+    )
     if not args.quiet:
-        g, t = wmap.grid, wmap.turbulence
-        visited = wmap.samples.sum(axis=0) > 0
-        s = wmap.seconds
-        print(
-            f"map: {g.shape[0]} x {g.shape[1]} x {g.shape[2]} nodes at {g.resolution:g} m "
-            f"(vertical {g.vertical_resolution:g} m), "
-            f"{len(samples)} estimates from {len(samples.sources)} input(s), "
-            f"{int(visited.sum())} visited cells, {wmap.mean.shape[0]} time bin(s)",
-            file=sys.stderr,
-        )
-        print(
-            f"  prior: correlation length {wmap.prior.correlation_length:g} m, "
-            f"σ {wmap.prior.prior_sigma:g} m/s; "
-            f"turbulence σ {t.sigma_horizontal:.2f}/{t.sigma_vertical:.2f} m/s, "
-            f"τ {t.time_horizontal:.1f}/{t.time_vertical:.1f} s (horizontal/vertical)",
-            file=sys.stderr,
-        )
-        sig = wmap.sigma[:, visited].reshape(-1, 3)
-        if len(sig):
-            med = np.nanmedian(sig, axis=0)
-            print(
-                f"  median σ over visited cells N/E/D: {med[0]:.2f} / {med[1]:.2f} / {med[2]:.2f} m/s",
-                file=sys.stderr,
-            )
-        print(
-            f"  build {s['build']:.1f} s, solve {s['solve']:.1f} s, marginals {s['marginals']:.1f} s",
-            file=sys.stderr,
-        )
-        print(f"wrote {npz}, {mcap}" + "".join(f", {p}" for p in plots), file=sys.stderr)
+        _summary(wmap, samples, npz, mcap, plot_paths(args.plot) if args.plot else [])
     return 0
+
+
+def _summary(wmap, samples, npz, mcap, plots) -> None:
+    import numpy as np
+
+    g, t = wmap.grid, wmap.turbulence
+    visited = wmap.samples.sum(axis=0) > 0
+    s = wmap.seconds
+    print(
+        f"map: {g.shape[0]} x {g.shape[1]} x {g.shape[2]} nodes at {g.resolution:g} m "
+        f"(vertical {g.vertical_resolution:g} m), "
+        f"{len(samples)} estimates from {len(samples.sources)} input(s), "
+        f"{int(visited.sum())} visited cells, {wmap.mean.shape[0]} time bin(s)",
+        file=sys.stderr,
+    )
+    print(
+        f"  prior: correlation length {wmap.prior.correlation_length:g} m, "
+        f"σ {wmap.prior.prior_sigma:g} m/s; "
+        f"turbulence σ {t.sigma_horizontal:.2f}/{t.sigma_vertical:.2f} m/s, "
+        f"τ {t.time_horizontal:.1f}/{t.time_vertical:.1f} s (horizontal/vertical)",
+        file=sys.stderr,
+    )
+    sig = wmap.sigma[:, visited].reshape(-1, 3)
+    if len(sig):
+        med = np.nanmedian(sig, axis=0)
+        print(
+            f"  median σ over visited cells N/E/D: {med[0]:.2f} / {med[1]:.2f} / {med[2]:.2f} m/s",
+            file=sys.stderr,
+        )
+    print(
+        f"  build {s['build']:.1f} s, solve {s['solve']:.1f} s, marginals {s['marginals']:.1f} s",
+        file=sys.stderr,
+    )
+    print(f"wrote {npz}, {mcap}" + "".join(f", {p}" for p in plots), file=sys.stderr)

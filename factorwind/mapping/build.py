@@ -25,15 +25,16 @@ from __future__ import annotations
 import contextlib
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import gtsam
 import numpy as np
 
 from factorwind.errors import FactorwindError
-from factorwind.mapping.gmrf import MaternPrior, prior_factors
+from factorwind.mapping.gmrf import MaternPrior
+from factorwind.mapping.graph import build_graph
 from factorwind.mapping.grid import Grid, grid_around
-from factorwind.mapping.jacobian import DIM, jacobian_factor
+from factorwind.mapping.jacobian import DIM
 from factorwind.mapping.samples import MapSamples
 from factorwind.mapping.solve import eliminate, marginal_covariances, mean_vector
 from factorwind.mapping.turbulence import Turbulence, dryden_defaults
@@ -133,77 +134,12 @@ def _velocity(samples: MapSamples) -> np.ndarray:
     return v
 
 
-def _whitening(cov: np.ndarray) -> np.ndarray:
-    """(N, 3, 3) W with W P Wᵀ = I for covariances P (N, 3, 3); a bad P raises FactorwindError."""
-    sym = 0.5 * (cov + np.transpose(cov, (0, 2, 1)))
-    try:
-        chol = np.linalg.cholesky(sym)
-    except np.linalg.LinAlgError:
-        bad = int(np.flatnonzero(np.linalg.eigvalsh(sym)[:, 0] <= 0)[0])
-        raise FactorwindError(f"estimate {bad}: its covariance is not positive definite") from None
-    return np.linalg.inv(chol)
+BinSolver = Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, float]]]
+"""``solver(grid, prior, turb, samples, bar)`` → mean (n, 3), covariance (n, 3, 3), prior mean (3,), seconds."""
 
 
-def _knots(t: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """Knot j (N,) and fraction (N,) of times t (N,) on knots every ``step`` s; knot count."""
-    u = (t - t[0]) / step
-    n = int(math.floor(u[-1])) + 2
-    j = np.minimum(np.floor(u).astype(np.int64), n - 2)
-    return j, u - j, n
-
-
-def build_graph(grid: Grid, prior: MaternPrior, turb: Turbulence, s: MapSamples, bar=None):
-    """The linear graph of samples ``s`` → graph, prior mean μ (3,) m/s, chains.
-
-    Samples outside ``grid`` are dropped.  Keys: node flat indices, then the
-    knots of every flight's shared error; ``chains`` lists (first key, knot
-    count) per flight.  ``bar``: a tqdm bar updated per factor, or None.
-    """
-    inside, nodes, weights = grid.interpolation(s.position)
-    s = s.select(inside)
-    mu = s.wind.mean(axis=0)
-    whiten = _whitening(s.covariance)
-    knot_key = np.zeros((len(s), 2), dtype=np.int64)
-    frac = np.zeros(len(s))
-    chains = []
-    next_key = grid.n_nodes
-    if turb.enabled:
-        for f in np.unique(s.flight):
-            m = np.flatnonzero(s.flight == f)
-            j, fr, n = _knots(s.t[m], turb.step)
-            knot_key[m, 0], knot_key[m, 1], frac[m] = next_key + j, next_key + j + 1, fr
-            chains.append((next_key, n))
-            next_key += n
-    zeros = gtsam.Values()
-    for k in range(next_key):
-        zeros.insert(k, np.zeros(DIM))
-    graph = gtsam.GaussianFactorGraph()
-    for factor in prior_factors(grid, prior, mu, zeros, bar):
-        graph.push_back(factor)
-    for i in range(len(s)):
-        w = whiten[i]
-        blocks = [c * w for c in weights[i]]
-        keys = nodes[i].tolist()
-        if turb.enabled:
-            keys += knot_key[i].tolist()
-            blocks += [(1.0 - frac[i]) * w, frac[i] * w]
-        graph.push_back(jacobian_factor(keys, np.hstack(blocks), w @ s.wind[i], zeros))
-        if bar is not None:
-            bar.update(1)
-    if turb.enabled:
-        unit = gtsam.noiseModel.Unit.Create(DIM)
-        sig = np.maximum(turb.sigma, 1e-6)
-        phi = np.exp(-turb.step / np.maximum(turb.time, 1e-9))
-        q = sig * np.sqrt(1.0 - phi**2)
-        for first, n in chains:
-            graph.add(first, np.diag(1.0 / sig), np.zeros(DIM), unit)
-            for k in range(first, first + n - 1):
-                graph.add(k, np.diag(-phi / q), k + 1, np.diag(1.0 / q), np.zeros(DIM), unit)
-    return graph, mu, chains
-
-
-def _solve_bin(grid: Grid, prior: MaternPrior, turb: Turbulence, s: MapSamples, bar):
-    """Solve samples ``s`` → mean (n, 3), covariance (n, 3, 3), prior mean (3,), seconds."""
+def solve_bin(grid: Grid, prior: MaternPrior, turb: Turbulence, s: MapSamples, bar=None):
+    """Solve samples ``s`` → mean (n, 3), covariance (n, 3, 3), prior mean (3,), seconds per phase."""
     tic = time.perf_counter()
     graph, mu, _ = build_graph(grid, prior, turb, s, bar)
     built = time.perf_counter()
@@ -230,11 +166,14 @@ def _bins(t: np.ndarray, window: float | None) -> np.ndarray:
     return np.stack([edges[:-1], edges[1:]], axis=1) if len(edges) > 1 else np.array([[t.min(), t.max()]])
 
 
-def build_map(samples: MapSamples, config: MapConfig | None = None, progress: bool = False) -> WindMap:
+def build_map(samples: MapSamples, config: MapConfig | None = None, progress: bool = False,
+              solver: BinSolver | None = None) -> WindMap:
     """Solve the map of ``samples`` under ``config``; raises FactorwindError on unusable inputs.
 
     ``progress`` shows a tqdm bar on stderr (factors built, cliques walked).
+    ``solver`` solves one time bin (default: in this process, :func:`solve_bin`).
     """
+    solver = solver or solve_bin
     config = config or MapConfig()
     if len(samples) == 0:
         raise FactorwindError("no wind estimates to map")
@@ -287,7 +226,7 @@ def build_map(samples: MapSamples, config: MapConfig | None = None, progress: bo
             if len(part) == 0:
                 mean[b], cov[b] = np.nan, np.nan
                 continue
-            m, c, mu, sec = _solve_bin(grid, prior, turb, part, bar)
+            m, c, mu, sec = solver(grid, prior, turb, part, bar)
             mean[b] = m.reshape(*grid.shape, DIM)
             cov[b] = c.reshape(*grid.shape, DIM, DIM)
             counts[b] = grid.cell_counts(part.position)

@@ -150,18 +150,20 @@ def stencil(grid: Grid) -> np.ndarray:
     return np.stack(cols, axis=1)
 
 
-def prior_factors(grid: Grid, prior: MaternPrior, mean: np.ndarray, zeros: gtsam.Values, progress=None):
+def prior_factors(grid: Grid, prior: MaternPrior, mean: np.ndarray, zeros: gtsam.Values, progress=None,
+                  centers: np.ndarray | None = None):
     """One whitened JacobianFactor per node: row i of B applied to (x − μ), σ = s.
 
     ``mean`` μ (3,) NED m/s; ``zeros`` holds a zero 3-vector per node key
-    (keys are flat node indices).  ``progress``: a tqdm bar or None.
+    (keys are flat node indices).  ``progress``: a tqdm bar or None;
+    ``centers``: the nodes whose rows to make, in increasing order (None: all).
     """
     nbrs = stencil(grid)
     c = np.repeat(prior.weights, 2)
     s, m = prior.stencil_sigma, prior.m
     eye = np.eye(DIM) / s
     b = m * np.asarray(mean, dtype=float) / s
-    for i in range(grid.n_nodes):
+    for i in range(grid.n_nodes) if centers is None else centers.tolist():
         has = nbrs[i] >= 0
         A = np.hstack([(m + c[has].sum()) * eye] + [-cj * eye for cj in c[has]])
         yield jacobian_factor([i, *nbrs[i][has].tolist()], A, b, zeros)

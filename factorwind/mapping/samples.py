@@ -80,7 +80,10 @@ class MapSamples:
 
 
 @dataclass
-class _Track:
+class Track:
+    """One input's usable estimates, placed: ``t_ns`` (N,) absolute ns, ``position`` (N, 3) NED m,
+    ``wind`` (N, 3) NED m/s, ``covariance`` (N, 3, 3) (m/s)², all finite and inside the pose's time span."""
+
     source: str
     t_ns: np.ndarray
     position: np.ndarray
@@ -117,7 +120,8 @@ def positions_at(source: str, t_ns: np.ndarray, pose) -> tuple[np.ndarray, np.nd
     return keep, pos
 
 
-def _load_one(path: Path, pose_flight: Path | None, vehicle, progress: bool) -> _Track:
+def load_track(path: Path, pose_flight: Path | None = None, vehicle=None, progress: bool = False) -> Track:
+    """The estimates of one input with their positions (see :func:`load_samples` for the arguments)."""
     from factorwind.flightlog import read_flight
 
     flight = read_flight(path, required=())
@@ -162,7 +166,7 @@ def _load_one(path: Path, pose_flight: Path | None, vehicle, progress: bool) -> 
     keep, pos = positions_at(source, t_ns[ok], pose)
     if not keep.any():
         raise FactorwindError(f"{source}: no estimate falls within the time span of the flight's /pose")
-    return _Track(source, t_ns[ok][keep], pos, wind[ok][keep], cov[ok][keep])
+    return Track(source, t_ns[ok][keep], pos, wind[ok][keep], cov[ok][keep])
 
 
 def load_samples(paths, pairs=None, vehicle=None, thin: float | None = None, progress: bool = False) -> MapSamples:
@@ -177,7 +181,14 @@ def load_samples(paths, pairs=None, vehicle=None, thin: float | None = None, pro
     if not paths:
         raise FactorwindError("no input files")
     pairs = {Path(k).resolve(): Path(v) for k, v in (pairs or {}).items()}
-    tracks = [_load_one(Path(p), pairs.get(Path(p).resolve()), vehicle, progress) for p in paths]
+    tracks = [load_track(Path(p), pairs.get(Path(p).resolve()), vehicle, progress) for p in paths]
+    return samples_from_tracks(tracks, thin)
+
+
+def samples_from_tracks(tracks: list[Track], thin: float | None = None) -> MapSamples:
+    """The tracks' estimates as one input, in the given order (flight index = position in ``tracks``), thinned."""
+    if not tracks:
+        raise FactorwindError("no input files")
     t0 = min(int(tr.t_ns[0]) for tr in tracks)
     parts = [
         ((tr.t_ns - t0) * 1e-9, tr.position, tr.wind, tr.covariance, np.full(len(tr.t_ns), i))

@@ -51,11 +51,11 @@ def marginal_covariances(bayes_tree: gtsam.GaussianBayesTree, n_keys: int, progr
 
     ``progress``: a tqdm bar updated per clique, or None.
     """
-    with _single_threaded_blas():
+    with single_threaded_blas():
         return _walk(bayes_tree, n_keys, progress)
 
 
-def _single_threaded_blas():
+def single_threaded_blas():
     """Limit BLAS to one thread for the recursion's many small products.
 
     Measured on 2 shared cores: 0.6 s single-threaded against 14 s with
@@ -74,36 +74,61 @@ def _walk(bayes_tree: gtsam.GaussianBayesTree, n_keys: int, progress) -> np.ndar
     stack = [(root, None, None) for root in bayes_tree.roots()]
     while stack:
         clique, parent_keys, parent_cov = stack.pop()
-        cond = clique.conditional()
-        keys = list(cond.keys())
-        R, S = np.array(cond.R(), order="F"), np.array(cond.S(), order="F")
-        model = cond.get_model()
-        if model is not None:
-            w = 1.0 / model.sigmas()
-            R, S = R * w[:, None], S * w[:, None]
-        nf, ns = R.shape[0], S.shape[1]
-        r_inv, info = lapack.dtrtri(R, lower=0)
-        if info != 0:
-            raise FactorwindError("the map's linear system is singular (a zero pivot)")
-        cov_ff, _ = lapack.dlauum(r_inv, lower=0)  # upper triangle of R⁻¹ R⁻ᵀ
-        cov_ff = np.triu(cov_ff) + np.triu(cov_ff, 1).T
-        joint = np.empty((nf + ns, nf + ns))
-        if ns:
-            where = {k: i for i, k in enumerate(parent_keys)}
-            blocks = np.array([where[k] for k in keys[nf // DIM :]])
-            idx = (DIM * blocks[:, None] + np.arange(DIM)).ravel()
-            cov_ss = np.take(np.take(parent_cov, idx, axis=0), idx, axis=1)
-            gain = blas.dtrmm(1.0, r_inv, S)  # R⁻¹ S
-            cov_fs = -(gain @ cov_ss)
-            cov_ff -= cov_fs @ gain.T
-            joint[nf:, nf:] = cov_ss
-            joint[:nf, nf:] = cov_fs
-            joint[nf:, :nf] = cov_fs.T
-        joint[:nf, :nf] = cov_ff
-        for i, k in enumerate(keys[: nf // DIM]):
-            if k < n_keys:
-                out[k] = cov_ff[DIM * i : DIM * (i + 1), DIM * i : DIM * (i + 1)]
+        keys, nf, joint, _ = clique_joint(clique.conditional(), parent_keys, parent_cov)
+        _store(out, keys, nf, joint, n_keys)
         stack.extend((clique[j], keys, joint) for j in range(clique.nrChildren()))
         if progress is not None:
             progress.update(1)
     return out
+
+
+def _store(out: np.ndarray, keys: list[int], nf: int, joint: np.ndarray, n_keys: int) -> None:
+    for i, k in enumerate(keys[: nf // DIM]):
+        if k < n_keys:
+            out[k] = joint[DIM * i : DIM * (i + 1), DIM * i : DIM * (i + 1)]
+
+
+def clique_joint(cond: gtsam.GaussianConditional, parent_keys, parent_cov, parent_mean=None):
+    """One step of the walk: the joint covariance of a clique's frontal and separator variables.
+
+    ``cond``: the clique's conditional ``R x_F = d − S x_S``; ``parent_keys``
+    (list of keys) and ``parent_cov`` (3K, 3K): the joint covariance of
+    variables that hold the separator (None for a root).  Returns (keys,
+    frontal dimension nf, joint (nf+ns, nf+ns), mean (nf+ns,) or None): the
+    mean of the clique's variables when ``parent_mean`` (3K,), the parent
+    variables' mean, is given (x_F = R⁻¹ d − K x_S).
+    """
+    keys = list(cond.keys())
+    R, S = np.array(cond.R(), order="F"), np.array(cond.S(), order="F")
+    d = np.array(cond.d()) if parent_mean is not None else None
+    model = cond.get_model()
+    if model is not None:
+        w = 1.0 / model.sigmas()
+        R, S = R * w[:, None], S * w[:, None]
+        d = None if d is None else d * w
+    nf, ns = R.shape[0], S.shape[1]
+    r_inv, info = lapack.dtrtri(R, lower=0)
+    if info != 0:
+        raise FactorwindError("the map's linear system is singular (a zero pivot)")
+    cov_ff, _ = lapack.dlauum(r_inv, lower=0)  # upper triangle of R⁻¹ R⁻ᵀ
+    cov_ff = np.triu(cov_ff) + np.triu(cov_ff, 1).T
+    joint = np.empty((nf + ns, nf + ns))
+    mean = None if d is None else np.empty(nf + ns)
+    if mean is not None:
+        mean[:nf] = r_inv @ d
+    if ns:
+        where = {k: i for i, k in enumerate(parent_keys)}
+        blocks = np.array([where[k] for k in keys[nf // DIM :]])
+        idx = (DIM * blocks[:, None] + np.arange(DIM)).ravel()
+        cov_ss = np.take(np.take(parent_cov, idx, axis=0), idx, axis=1)
+        gain = blas.dtrmm(1.0, r_inv, S)  # R⁻¹ S
+        cov_fs = -(gain @ cov_ss)
+        cov_ff -= cov_fs @ gain.T
+        joint[nf:, nf:] = cov_ss
+        joint[:nf, nf:] = cov_fs
+        joint[nf:, :nf] = cov_fs.T
+        if mean is not None:
+            mean[nf:] = parent_mean[idx]
+            mean[:nf] -= gain @ mean[nf:]
+    joint[:nf, :nf] = cov_ff
+    return keys, nf, joint, mean

@@ -91,10 +91,15 @@ def test_every_estimate_and_map_option_is_offered():
 
 
 def _compare_npz(a: Path, b: Path) -> None:
+    """Equal maps: names and counts exactly, numbers to 1e-9 (on two workers the campaign solves the map in two
+    halves, the same system in another floating-point order: factorwind.mapping.split)."""
     with np.load(a) as x, np.load(b) as y:
         assert sorted(x.files) == sorted(y.files)
         for k in x.files:
-            np.testing.assert_array_equal(x[k], y[k], err_msg=k)
+            if x[k].dtype.kind == "f":
+                np.testing.assert_allclose(x[k], y[k], rtol=0, atol=1e-9, err_msg=k)
+            else:
+                np.testing.assert_array_equal(x[k], y[k], err_msg=k)
 
 
 @pytest.mark.slow
@@ -138,8 +143,9 @@ def test_two_worker_campaign_skips_reruns_and_resumes(tmp_path, campaign_flights
     partial_path(result_path(out, "south")).write_bytes(b"half a file")
     assert main(argv[:-1] + ["--no-map", "--quiet"]) == 1
     assert _status(_report(out)) == {"north": "skipped", "south": "done", "broken": "failed"}
-    assert sorted(p.name for p in (out / "flights").iterdir()) == [
-        "north.wind.json", "north.wind.mcap", "south.wind.json", "south.wind.mcap"]
+    assert sorted(p.name for p in (out / "flights").iterdir()) == [  # the map parts stay from the first run
+        "north.map-part.npz", "north.wind.json", "north.wind.mcap",
+        "south.map-part.npz", "south.wind.json", "south.wind.mcap"]
     capsys.readouterr()
 
 
