@@ -134,6 +134,7 @@ def main_bench(argv: list[str] | None = None) -> int:
             "command": command, "flights": args.flights, "duration_s": args.duration, "workers": args.workers,
             "flight_seconds_total": flown, "serial_estimate_s": est_s, "serial_map_s": map_s, "serial_s": serial_s,
             "campaign_s": campaign_s, "campaign_map_s": map_campaign_s,
+            "campaign_map_phase_s": report["map"].get("phase_seconds"),
             "speedup": serial_s / campaign_s, "speedup_estimates": est_s / (campaign_s - map_campaign_s),
             "serial_estimate_cpu_s": est_cpu, "worker_estimate_cpu_s": worker_cpu,
             "serial_peak_rss_mib": serial_rss, "worker_peak_rss_mib": peaks, "worker_busy_s": busy,
@@ -145,6 +146,9 @@ def main_bench(argv: list[str] | None = None) -> int:
     print(f"serial:   {serial_s:7.1f} s (estimates {est_s:.1f} s, map {map_s:.1f} s), peak {serial_rss:.0f} MiB")
     print(f"campaign: {campaign_s:7.1f} s on {args.workers} workers (map {map_campaign_s:.1f} s, cluster start "
           f"included); speed-up {figures['speedup']:.2f}x (estimates alone {figures['speedup_estimates']:.2f}x)")
+    phases = report["map"].get("phase_seconds") or {}
+    print("  campaign map: " + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items())
+          + f" (read parts, write files: {map_campaign_s - sum(phases.values()):.1f} s)")
     print(f"CPU of the estimates: serial {est_cpu:.1f} s, summed over the workers {worker_cpu:.1f} s "
           "(the campaign's own cost per flight; wall times depend on what else the machine runs)")
     for worker, peak in sorted(peaks.items()):

@@ -52,13 +52,14 @@ def fuse(out: Path, results: list[dict], options: dict[str, object], quiet: bool
     tmp_npz, tmp_mcap = prefix.with_name(prefix.name + ".npz"), prefix.with_name(prefix.name + ".mcap")
     try:
         tracks = [current_part(out, r) for r in results]  # made by the workers; a missing one is made here
-        make_map(args, lambda show: samples_from_tracks(tracks, args.thin), solver=solver)
+        wmap, _ = make_map(args, lambda show: samples_from_tracks(tracks, args.thin), solver=solver)
         os.replace(tmp_npz, npz)
         os.replace(tmp_mcap, mcap)
     finally:
         tmp_npz.unlink(missing_ok=True)
         tmp_mcap.unlink(missing_ok=True)
     entry = {"key": key, "npz": str(npz), "mcap": str(mcap), "flights": [r["name"] for r in results],
-             "options": options, "factorwind": __version__, "wall_seconds": round(time.perf_counter() - start, 3)}
+             "options": options, "factorwind": __version__, "wall_seconds": round(time.perf_counter() - start, 3),
+             "phase_seconds": {k: round(v, 3) for k, v in wmap.seconds.items()}}
     write_json(record, entry)
     return {**entry, "status": "done"}

@@ -17,6 +17,7 @@ from __future__ import annotations
 import time
 import uuid
 
+import gtsam
 import numpy as np
 
 from factorwind.mapping.build import solve_bin
@@ -27,7 +28,7 @@ from factorwind.mapping.split import A, B, eliminate_side, plan_split, separator
 MIN_NODES = 2000
 """Grids with fewer nodes are solved in the client: below this the round trips cost more than the halving saves."""
 
-_HELD: dict[tuple[str, int], object] = {}
+_HELD: dict[tuple[str, int], gtsam.GaussianBayesTree] = {}
 """This worker's Bayes trees between steps 1 and 3, by (job, side); a new job drops older ones."""
 
 

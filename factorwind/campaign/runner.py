@@ -109,8 +109,12 @@ def _client(campaign: Campaign):
 
     dashboard = ":0" if importlib.util.find_spec("bokeh") else None
     # Dask's statistical profiler samples the running task's stack every 10 ms; it costs CPU per flight
-    # (docs/campaigns.md, "Benchmark") and only feeds the dashboard's profile page.
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    # (docs/campaigns.md, "Benchmark") and only feeds the dashboard's profile page.  The nanny's
+    # MALLOC_TRIM_THRESHOLD_ fixes glibc's mmap threshold at 128 KiB, so every large array is mapped and
+    # unmapped afresh: the map's halves then cost 1.5-1.9x the CPU they cost in one process.
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    with dask.config.set({"distributed.worker.profile.enabled": False, "distributed.nanny.pre-spawn-environ": environ}):
         cluster = distributed.LocalCluster(
             n_workers=campaign.workers, threads_per_worker=1, processes=True, dashboard_address=dashboard,
             memory_limit=campaign.memory_limit or "auto", silence_logs=logging.ERROR,
