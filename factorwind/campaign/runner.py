@@ -1,7 +1,10 @@
 """Run a campaign: every flight a Dask task, progress and the report on the client, then the map.
 
 The client (this process) only plans, submits and collects records; the
-workers read and estimate the flights (:mod:`factorwind.campaign.worker`).
+workers read and estimate the flights and make their map parts
+(:mod:`factorwind.campaign.worker`, :mod:`factorwind.campaign.parts`), and
+with two or more workers solve the map's two halves
+(:mod:`factorwind.campaign.mapsolve`) while the client joins them.
 A local cluster of N worker processes (one thread each: a flight's
 smoothing is one GTSAM solve) is started unless a scheduler address is
 given.  Dask reschedules a task whose worker died (up to its

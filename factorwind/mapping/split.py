@@ -157,11 +157,12 @@ def solve_separator(split: Split, remainders) -> tuple[np.ndarray, np.ndarray]:
         idx = (DIM * where[np.asarray(keys_f)][:, None] + np.arange(DIM)).ravel()
         hessian[np.ix_(idx, idx)] += aug[:-1, :-1]
         eta[idx] += aug[:-1, -1]
-    upper, status = lapack.dpotrf(hessian, lower=0)
-    if status != 0:
-        raise FactorwindError("the map's linear system is singular (its separator is not positive definite)")
-    mean = lapack.dpotrs(upper, eta, lower=0)[0]
-    cov, _ = lapack.dpotri(upper, lower=0)  # upper triangle of the inverse
+    with single_threaded_blas():  # OpenBLAS's threads: 10x the CPU on 2 shared cores (docs/campaigns.md)
+        upper, status = lapack.dpotrf(hessian, lower=0)
+        if status != 0:
+            raise FactorwindError("the map's linear system is singular (its separator is not positive definite)")
+        mean = lapack.dpotrs(upper, eta, lower=0)[0]
+        cov, _ = lapack.dpotri(upper, lower=0)  # upper triangle of the inverse
     return mean, np.triu(cov) + np.triu(cov, 1).T
 
 
