@@ -37,7 +37,7 @@ from factorwind.campaign.layout import (
     remove_partials,
     write_json,
 )
-from factorwind.campaign.worker import FlightTask, estimate_flight
+from factorwind.campaign.worker import FlightTask, estimate_flight, make_map_part
 from factorwind.errors import FactorwindError
 
 INSTALL_HINT = 'the campaign verb runs on Dask: pip install "factorwind[campaign]"'
@@ -91,8 +91,7 @@ def plan_tasks(campaign: Campaign) -> list[FlightTask]:
     files = {d: str(v) for d, v in named.items() if v is not None and Path(str(v)).is_file()}
     digest = settings_digest(campaign.estimate, files)
     out = str(campaign.out.resolve())
-    part = campaign.map_options is not None
-    return [FlightTask(str(f.resolve()), n, out, digest, dict(campaign.estimate), part) for n, f in names.items()]
+    return [FlightTask(str(f.resolve()), n, out, digest, dict(campaign.estimate)) for n, f in names.items()]
 
 
 @contextmanager
@@ -183,6 +182,7 @@ def run_campaign(campaign: Campaign) -> dict:
         futures = {client.submit(estimate_flight, t, key=f"estimate-{t.name}-{run_id}", pure=False): t
                    for t in tasks}
         bar = tqdm(total=len(tasks), unit="flight", disable=not campaign.progress, file=sys.stderr)
+        parts = _MapParts(client, tasks, n_workers, run_id) if campaign.map_options is not None else None
         try:
             with _interrupt_flag() as stop:
                 for future in _completed(futures, stop):
@@ -192,11 +192,15 @@ def run_campaign(campaign: Campaign) -> dict:
                     except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: this flight fails, the rest go on
                         records[task.name] = _failure(task, exc)
                     future.release()
+                    if parts is not None:
+                        parts.submit_when_idle(records)
                     bar.update(1)
                     bar.set_postfix(failed=sum(r["status"] == "failed" for r in records.values()), refresh=False)
                     _report(campaign, records, tasks, cluster, started, None)
+                if parts is not None:
+                    parts.collect(records)
         except KeyboardInterrupt:
-            client.cancel(list(futures))
+            client.cancel(list(futures) + (parts.futures() if parts is not None else []))
             for t in tasks:
                 records.setdefault(t.name, {"name": t.name, "flight": t.flight, "status": "interrupted"})
             _report(campaign, records, tasks, cluster, started, None)
@@ -208,6 +212,39 @@ def run_campaign(campaign: Campaign) -> dict:
         finally:
             bar.close()
         return _finish(campaign, records, tasks, cluster, started, _map_solver(client))
+
+
+class _MapParts:
+    """The flights' map parts (:mod:`factorwind.campaign.parts`) as Dask tasks, once a worker has no flight left.
+
+    Made while the last flights are still running, the parts fill the time
+    the first idle workers would otherwise wait, instead of adding to every
+    flight; the ones left are shared by all workers after the last flight.
+    """
+
+    def __init__(self, client, tasks: list[FlightTask], n_workers: int, run_id: str):
+        self.client, self.tasks, self.n_workers, self.run_id = client, tasks, max(1, n_workers), run_id
+        self.pending: dict[str, object] = {}
+
+    def submit_when_idle(self, records: dict[str, dict]) -> None:
+        if len(self.tasks) - len(records) >= self.n_workers:  # every worker still has a flight
+            return
+        for t in self.tasks:
+            r = records.get(t.name)
+            if r is not None and r["status"] in ("done", "skipped") and t.name not in self.pending:
+                key = f"map-part-{t.name}-{self.run_id}"
+                self.pending[t.name] = self.client.submit(make_map_part, t.out, r, key=key, pure=False)
+
+    def collect(self, records: dict[str, dict]) -> None:
+        """Wait for every part; a part that failed is made by the map itself (which then reports its error)."""
+        for name, future in self.pending.items():
+            try:
+                records[name]["map_part_seconds"] = future.result()
+            except Exception:  # noqa: BLE001 - e.g. KilledWorker: the client makes this part when it maps
+                records[name]["map_part_seconds"] = None
+
+    def futures(self) -> list:
+        return list(self.pending.values())
 
 
 @contextmanager

@@ -32,8 +32,7 @@ class FlightTask:
 
     ``estimate``: {dest: value} of the estimate verb's options (``method``,
     ``calibration``, ...); ``settings_sha256``: their digest from
-    :func:`~factorwind.campaign.hashing.settings_digest`; ``map_part``: also
-    make the flight's part of the map (:mod:`factorwind.campaign.parts`).
+    :func:`~factorwind.campaign.hashing.settings_digest`.
     """
 
     flight: str
@@ -41,7 +40,6 @@ class FlightTask:
     out: str
     settings_sha256: str
     estimate: dict[str, object] = field(default_factory=dict)
-    map_part: bool = False
 
 
 @lru_cache(maxsize=1)
@@ -108,8 +106,7 @@ def estimate_flight(task: FlightTask) -> dict:
     key = flight_key(digest, task.settings_sha256, __version__)
     old = read_record(record)
     if old is not None and old.get("key") == key and result.is_file():
-        skipped = {**old, "flight": task.flight, "result": str(result), "status": "skipped"}
-        return {**skipped, "map_part_seconds": _map_part(task, skipped)}
+        return {**old, "flight": task.flight, "result": str(result), "status": "skipped"}
     record.unlink(missing_ok=True)
     tmp = partial_path(result)
     try:
@@ -131,22 +128,22 @@ def estimate_flight(task: FlightTask) -> dict:
              "peak_rss_mib": _peak_rss_mib(), "warnings": caught,
              "finished": datetime.now(UTC).isoformat(timespec="seconds")}
     write_json(record, entry)
-    return {**entry, "status": "done", "map_part_seconds": _map_part(task, entry)}
+    return {**entry, "status": "done"}
 
 
-def _map_part(task: FlightTask, entry: dict) -> float | None:
-    """Make the flight's part of the map unless it is current; seconds it took (None: not asked or not made).
+def make_map_part(out: str, record: dict) -> float | None:
+    """A Dask task: make a finished flight's part of the map unless it is current; seconds it took.
 
-    A flight whose result cannot be placed (e.g. no /pose) gets no part: the
-    map then reads it itself and reports the error as ``factorwind map`` would.
+    ``record``: the flight's record (``name``, ``key``, ``result``, ``flight``).
+    A flight whose result cannot be placed (e.g. no /pose) gets no part
+    (None): the map then reads it itself and reports the error as
+    ``factorwind map`` would.
     """
-    if not task.map_part:
-        return None
     from factorwind.campaign.parts import current_part
 
     start = time.perf_counter()
     try:
-        current_part(Path(task.out), entry)
+        current_part(Path(out), record)
     except FactorwindError:
         return None
     return round(time.perf_counter() - start, 3)

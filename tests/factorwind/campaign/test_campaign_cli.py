@@ -117,6 +117,7 @@ def test_two_worker_campaign_skips_reruns_and_resumes(tmp_path, campaign_flights
     assert report["cluster"]["workers"] == 2 and report["map"]["flights"] == ["north", "south"]
     for r in report["flights"][:2]:
         assert r["wall_seconds"] > 0 and r["real_time_factor"] > 0 and r["peak_rss_mib"] > 0
+        assert r["map_part_seconds"] > 0  # each good flight's map part was made by a worker
 
     # each result is what `factorwind estimate` writes, and the map what `factorwind map` makes of them
     results = [str(result_path(out, n)) for n in ("north", "south")]
