@@ -1,9 +1,10 @@
-"""A flight's part of the map, made by the worker that estimated it: ``OUT/flights/NAME.map-part.npz``.
+"""A flight's part of the map, made on a worker: ``OUT/flights/NAME.map-part.npz``.
 
 Reading a result and placing its estimates at the flight's positions
 (:func:`~factorwind.mapping.samples.load_track`) is per flight, so the
-worker does it right after the estimate instead of the client doing it for
-every flight after the last one.  The part holds that track (absolute
+workers do it (once a worker has no flight left, while the others finish
+theirs: :mod:`factorwind.campaign.runner`) instead of the client doing it
+for every flight after the last one.  The part holds that track (absolute
 times in ns, NED positions, wind and covariance) exactly as the map verb
 would read it; everything that depends on the map options (thinning, the
 grid, the prior, the turbulence model) is done when the map is assembled,
