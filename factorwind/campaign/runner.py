@@ -199,6 +199,8 @@ def run_campaign(campaign: Campaign) -> dict:
                     _report(campaign, records, tasks, cluster, started, None)
                 if parts is not None:
                     parts.collect(records)
+                if stop.is_set():  # Ctrl-C while the last parts were made: no map
+                    raise KeyboardInterrupt
         except KeyboardInterrupt:
             client.cancel(list(futures) + (parts.futures() if parts is not None else []))
             for t in tasks:
