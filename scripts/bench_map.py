@@ -4,6 +4,7 @@
     python scripts/bench_map.py marginals             # Bayes-tree recursion vs gtsam.Marginals
     python scripts/bench_map.py accuracy --seeds 3 4  # RMSE and 2σ coverage against the true field
     python scripts/bench_map.py pipeline --seeds 3 4 5  # the same through calibrate → estimate → map
+    python scripts/bench_map.py halves --campaign OUT  # one elimination against two halves (CPU s per phase)
 
 ``speed``: the survey's estimates (kinematic reference, 10 Hz, thinned to
 5 Hz) mapped on N × N × 5 grids over the survey box and for several flight
@@ -24,7 +25,11 @@ defaults and score them; for comparison the maps of the wind the vehicle felt
 and with the simulator's own turbulence σ, τ, and of the mean field at the
 vehicle (shared error off: the map model alone); then each pair of
 consecutive seeds' estimates (the first method) fused in one map: two passes
-over the same field in independent turbulence.
+over the same field in independent turbulence.  ``halves``: a campaign's
+map (its ``OUT/flights/*.map-part.npz``, default map options) solved by one
+elimination and by the two halves of :mod:`factorwind.mapping.split`, both
+in this process: CPU seconds per phase (a half's figures are what each
+worker spends in a campaign) and the largest differences.
 """
 
 from __future__ import annotations
@@ -215,6 +220,50 @@ def pipeline(args) -> None:
             score(fuse(runs[0].samples, runs[1].samples))[1])
 
 
+def _cpu(fn, *a):
+    start = time.process_time()
+    out = fn(*a)
+    return out, time.process_time() - start
+
+
+def halves(args) -> None:
+    import json
+    from pathlib import Path
+
+    from factorwind.campaign.parts import current_part
+    from factorwind.mapping.build import _velocity, dryden_defaults, solve_bin
+    from factorwind.mapping.graph import layout
+    from factorwind.mapping.samples import samples_from_tracks
+    from factorwind.mapping.split import A, B, eliminate_side, plan_split, solve_separator, walk_side
+
+    out = Path(args.campaign)
+    report = json.loads((out / "campaign.json").read_text())
+    good = [r for r in report["flights"] if r["status"] in ("done", "skipped")]
+    s, read = _cpu(lambda: samples_from_tracks([current_part(out, r) for r in good]))
+    grid = grid_around(s.position, None, None)
+    prior = MaternPrior(grid.resolution, 20.0, 2.0, grid.ndim, grid.vertical_resolution)
+    turb = dryden_defaults(s.position, s.wind, _velocity(s))
+    (mean, cov, _, _), whole = _cpu(solve_bin, grid, prior, turb, s)
+    lay = layout(grid, turb, s)
+    split, plan = _cpu(plan_split, grid, lay)
+    counts = np.bincount(split.side, minlength=3)
+    print(f"{len(good)} flights, {len(s)} estimates, grid {grid.shape}, {lay.n_keys} keys; read parts {read:.2f} s")
+    print(f"one elimination (build, METIS, eliminate, walk): {whole:.1f} s CPU")
+    print(f"cut: axis {split.axis} at plane {split.cut}, keys A {counts[A]}, B {counts[B]}, separator {counts[2]} "
+          f"(planned in {plan:.2f} s)")
+    sides = [_cpu(eliminate_side, grid, prior, turb, lay, split, w) for w in (A, B)]
+    (mean_s, cov_s), sep = _cpu(solve_separator, split, [r for (_, r), _ in sides])
+    walks = [_cpu(walk_side, t, grid.n_nodes, split, mean_s, cov_s) for (t, _), _ in sides]
+    print(f"halves: build+METIS+eliminate {sides[0][1]:.1f} / {sides[1][1]:.1f} s, separator {sep:.2f} s, "
+          f"walk {walks[0][1]:.1f} / {walks[1][1]:.1f} s; critical path "
+          f"{max(sides[0][1], sides[1][1]) + sep + max(walks[0][1], walks[1][1]):.1f} s CPU")
+    own = [~np.isnan(m[:, 0]) for (m, _), _ in walks]
+    d_mean = max(float(np.abs(m[o] - mean[o]).max()) for ((m, _), _), o in zip(walks, own, strict=True))
+    d_cov = max(float(np.abs(c[o] - cov[o]).max()) for ((_, c), _), o in zip(walks, own, strict=True))
+    print(f"largest difference to the one elimination (the halves' own nodes): mean {d_mean:.2g} m/s, "
+          f"covariance {d_cov:.2g} (m/s)²")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="what", required=True)
@@ -233,8 +282,11 @@ def main() -> None:
     p.add_argument("--train-seed", type=int, default=7)
     p.add_argument("--train-duration", type=float, default=300.0, help="calibration flight, s")
     p.add_argument("--duration", type=float, default=None, help="survey length, s (default: the whole 600 s)")
+    p = sub.add_parser("halves", help="a campaign's map: one elimination against two halves, CPU s per phase")
+    p.add_argument("--campaign", required=True, help="a campaign's OUT folder (with its map parts)")
     args = parser.parse_args()
-    {"speed": speed, "marginals": marginals, "accuracy": accuracy, "pipeline": pipeline}[args.what](args)
+    verbs = {"speed": speed, "marginals": marginals, "accuracy": accuracy, "pipeline": pipeline, "halves": halves}
+    verbs[args.what](args)
 
 
 if __name__ == "__main__":
