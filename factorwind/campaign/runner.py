@@ -1,7 +1,10 @@
 """Run a campaign: every flight a Dask task, progress and the report on the client, then the map.
 
 The client (this process) only plans, submits and collects records; the
-workers read and estimate the flights (:mod:`factorwind.campaign.worker`).
+workers read and estimate the flights and make their map parts
+(:mod:`factorwind.campaign.worker`, :mod:`factorwind.campaign.parts`), and
+with two or more workers solve the map's two halves
+(:mod:`factorwind.campaign.mapsolve`) while the client joins them.
 A local cluster of N worker processes (one thread each: a flight's
 smoothing is one GTSAM solve) is started unless a scheduler address is
 given.  Dask reschedules a task whose worker died (up to its
@@ -34,7 +37,7 @@ from factorwind.campaign.layout import (
     remove_partials,
     write_json,
 )
-from factorwind.campaign.worker import FlightTask, estimate_flight
+from factorwind.campaign.worker import FlightTask, estimate_flight, make_map_part
 from factorwind.errors import FactorwindError
 
 INSTALL_HINT = 'the campaign verb runs on Dask: pip install "factorwind[campaign]"'
@@ -108,8 +111,12 @@ def _client(campaign: Campaign):
 
     dashboard = ":0" if importlib.util.find_spec("bokeh") else None
     # Dask's statistical profiler samples the running task's stack every 10 ms; it costs CPU per flight
-    # (docs/campaigns.md, "Benchmark") and only feeds the dashboard's profile page.
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    # (docs/campaigns.md, "Benchmark") and only feeds the dashboard's profile page.  The nanny's
+    # MALLOC_TRIM_THRESHOLD_ fixes glibc's mmap threshold at 128 KiB, so every large array is mapped and
+    # unmapped afresh: the map's halves then cost 1.5-1.9x the CPU they cost in one process.
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    with dask.config.set({"distributed.worker.profile.enabled": False, "distributed.nanny.pre-spawn-environ": environ}):
         cluster = distributed.LocalCluster(
             n_workers=campaign.workers, threads_per_worker=1, processes=True, dashboard_address=dashboard,
             memory_limit=campaign.memory_limit or "auto", silence_logs=logging.ERROR,
@@ -175,6 +182,7 @@ def run_campaign(campaign: Campaign) -> dict:
         futures = {client.submit(estimate_flight, t, key=f"estimate-{t.name}-{run_id}", pure=False): t
                    for t in tasks}
         bar = tqdm(total=len(tasks), unit="flight", disable=not campaign.progress, file=sys.stderr)
+        parts = _MapParts(client, tasks, n_workers, run_id) if campaign.map_options is not None else None
         try:
             with _interrupt_flag() as stop:
                 for future in _completed(futures, stop):
@@ -184,11 +192,17 @@ def run_campaign(campaign: Campaign) -> dict:
                     except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: this flight fails, the rest go on
                         records[task.name] = _failure(task, exc)
                     future.release()
+                    if parts is not None:
+                        parts.submit_when_idle(records)
                     bar.update(1)
                     bar.set_postfix(failed=sum(r["status"] == "failed" for r in records.values()), refresh=False)
                     _report(campaign, records, tasks, cluster, started, None)
+                if parts is not None:
+                    parts.collect(records)
+                if stop.is_set():  # Ctrl-C while the last parts were made: no map
+                    raise KeyboardInterrupt
         except KeyboardInterrupt:
-            client.cancel(list(futures))
+            client.cancel(list(futures) + (parts.futures() if parts is not None else []))
             for t in tasks:
                 records.setdefault(t.name, {"name": t.name, "flight": t.flight, "status": "interrupted"})
             _report(campaign, records, tasks, cluster, started, None)
@@ -199,7 +213,40 @@ def run_campaign(campaign: Campaign) -> dict:
             raise
         finally:
             bar.close()
-    return _finish(campaign, records, tasks, cluster, started)
+        return _finish(campaign, records, tasks, cluster, started, _map_solver(client))
+
+
+class _MapParts:
+    """The flights' map parts (:mod:`factorwind.campaign.parts`) as Dask tasks, once a worker has no flight left.
+
+    Made while the last flights are still running, the parts fill the time
+    the first idle workers would otherwise wait, instead of adding to every
+    flight; the ones left are shared by all workers after the last flight.
+    """
+
+    def __init__(self, client, tasks: list[FlightTask], n_workers: int, run_id: str):
+        self.client, self.tasks, self.n_workers, self.run_id = client, tasks, max(1, n_workers), run_id
+        self.pending: dict[str, object] = {}
+
+    def submit_when_idle(self, records: dict[str, dict]) -> None:
+        if len(self.tasks) - len(records) >= self.n_workers:  # every worker still has a flight
+            return
+        for t in self.tasks:
+            r = records.get(t.name)
+            if r is not None and r["status"] in ("done", "skipped") and t.name not in self.pending:
+                key = f"map-part-{t.name}-{self.run_id}"
+                self.pending[t.name] = self.client.submit(make_map_part, t.out, r, key=key, pure=False)
+
+    def collect(self, records: dict[str, dict]) -> None:
+        """Wait for every part; a part that failed is made by the map itself (which then reports its error)."""
+        for name, future in self.pending.items():
+            try:
+                records[name]["map_part_seconds"] = future.result()
+            except Exception:  # noqa: BLE001 - e.g. KilledWorker: the client makes this part when it maps
+                records[name]["map_part_seconds"] = None
+
+    def futures(self) -> list:
+        return list(self.pending.values())
 
 
 @contextmanager
@@ -246,15 +293,23 @@ def _namespace(options: dict[str, object]):
     return Namespace(**options)
 
 
+def _map_solver(client):
+    """The map's halves on two of the cluster's workers (:mod:`factorwind.campaign.mapsolve`); None with one."""
+    from factorwind.campaign.mapsolve import two_worker_solver
+
+    workers = sorted(client.scheduler_info().get("workers", {}))
+    return two_worker_solver(client, workers) if len(workers) >= 2 else None
+
+
 def _finish(campaign: Campaign, records: dict[str, dict], tasks: list[FlightTask], cluster: dict,
-            started: float) -> dict:
+            started: float, solver=None) -> dict:
     from factorwind.campaign.fusion import fuse
 
     good = [records[t.name] for t in tasks if records[t.name]["status"] in ("done", "skipped")]
     map_record = None
     if campaign.map_options is not None and good:
         try:
-            map_record = fuse(campaign.out, good, campaign.map_options)
+            map_record = fuse(campaign.out, good, campaign.map_options, solver=solver)
         except FactorwindError as exc:
             _report(campaign, records, tasks, cluster, started, {"status": "failed", "error": str(exc)})
             raise

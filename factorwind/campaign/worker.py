@@ -129,3 +129,21 @@ def estimate_flight(task: FlightTask) -> dict:
              "finished": datetime.now(UTC).isoformat(timespec="seconds")}
     write_json(record, entry)
     return {**entry, "status": "done"}
+
+
+def make_map_part(out: str, record: dict) -> float | None:
+    """A Dask task: make a finished flight's part of the map unless it is current; seconds it took.
+
+    ``record``: the flight's record (``name``, ``key``, ``result``, ``flight``).
+    A flight whose result cannot be placed (e.g. no /pose) gets no part
+    (None): the map then reads it itself and reports the error as
+    ``factorwind map`` would.
+    """
+    from factorwind.campaign.parts import current_part
+
+    start = time.perf_counter()
+    try:
+        current_part(Path(out), record)
+    except FactorwindError:
+        return None
+    return round(time.perf_counter() - start, 3)
