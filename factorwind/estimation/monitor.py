@@ -13,8 +13,8 @@ frozen-telemetry test of :func:`frozen_rotors` and decides per wind-state interv
   ``"contact"`` (the power factors do not depend on an external force, the drag factors do: the
   wind the drag pulls the estimate to is not the power's);
   drag failing while the power agrees is the estimate lagging a wind change: wind, not flagged;
-* drag failing without power: ``"ambiguous: contact or wind"``; the covariance then also covers
-  the wind the drag alone would give (:func:`cover_both`);
+* drag failing without power: ``"ambiguous: contact or wind"``; the estimate stays the drag's
+  reading and its covariance also covers the reading that takes the contact (:func:`cover_both`);
 * a contact's drag is down-weighted in the next solve: its σ in the interval times
   √(observed variance ratio), so that a contact force does not become wind (nor a force bias or
   power gain through it); the wind there then rests on the power factors and the wind process,

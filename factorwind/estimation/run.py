@@ -149,18 +149,23 @@ def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, s
     spreads a contact over the wind before a centred test sees all of it), then smooths again with
     that applied.  The flags are the final solution's
     verdict against the unweighted inputs.
+
+    Drag alone cannot tell a contact from a wind change: the estimate is then the drag's reading (a drag
+    change in free flight is far more often wind than a contact), and where an interval is flagged
+    ambiguous its covariance gains d dᵀ, d the difference to the solution that took the contact, so one σ
+    reaches that reading too; ``/contact`` is that solution's.
     """
     if not cfg.consistency.enabled:
         return (*_solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)[:5], None), builder, None
     causal, first_builder = method != "smooth", builder
     frozen = frozen_rotors(flight, builder.inputs, cfg.consistency.frozen_seconds, causal)
     if causal:
-        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
+        solved = first = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
         first_wind = solved[0]
         applied, solved, builder, verdict = _reweighting_passes(method, flight, vehicle, cfg, calibration, builder,
                                                                 summary, solved, frozen)
     else:
-        solved = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
+        solved = first = _solve(method, flight, vehicle, cfg, calibration, builder, bar, summary)
         first_wind, applied = solved[0], None
         verdict = judge(builder, solved[0], solved[4], cfg, causal, frozen)
         if verdict.asks_more(None):
@@ -189,6 +194,10 @@ def _consistent_solve(method, flight, vehicle, cfg, calibration, builder, bar, s
         summary.contact_episodes = contact_episodes(rest[-1], first_builder.inputs.dt)
     else:
         rest[-1] = None
+    if applied is not None and not first_builder.inputs.has_power:
+        scale = judge(first_builder, first[0], first[4], cfg, causal, frozen).scale
+        wind, cov, rest = first[0], cover_both(first[1] * scale[:, None, None], flags, wind, first[0]), \
+            [*first[2:5], rest[-1]]
     return (wind, cov, *rest), builder, flags
 
 
