@@ -48,22 +48,27 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int
                  progress: Progress | None = None) -> tuple[gtsam.Values, int]:
     """Gauss–Newton with a halving line search; stops when the largest wind step is below ``tol`` (m/s).
 
-    Returns the solution (gtsam.Values) and the iterations taken.
+    A step halved below 1e-3 is taken whatever its error; when it also ends the solve its error is not
+    evaluated (a pass over the flight that would go unused: the callers replace every power factor after
+    this returns, so no factor's warm start misses it).  Returns the solution (gtsam.Values) and the
+    iterations taken.
     """
     error = graph.error(values)
     iterations = 0
     while iterations < max_iterations:
         iterations += 1
         delta = graph.linearize(values).optimize()
+        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(0, K, max(1, K // 200)))
         step = 1.0
         while True:
             trial = values.retract(delta if step == 1.0 else delta.scale(step))
+            if step < 1e-3 and step * max_step < tol:
+                break  # taken whatever its error, and the last step: its error would go unused
             trial_error = graph.error(trial)
             if trial_error <= error * (1 + 1e-12) or step < 1e-3:
                 break
             step *= 0.5
         values, error = trial, trial_error
-        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(0, K, max(1, K // 200)))
         if progress is not None:
             progress.update(1)
         if step * max_step < tol:
