@@ -317,15 +317,13 @@ def _calibration_and_config(args, flight, vehicle, methods, sources_given):
 
 def _streamable(args) -> bool:
     """Whether the windowed online path does all that this run asks: it has no whole-flight passes (the
-    learned wind walk, the refit when estimated drag parameters are out of bounds, the consistency tests'
-    re-solves, which are on unless ``--set consistency.enabled=false``)."""
+    learned wind walk, the refit when estimated drag parameters are out of bounds).  The consistency tests
+    judge there too; a flight whose verdict asks for re-solves (a fault, a contact) is then solved whole."""
     states = (args.self_calibration or "").split(",")
     whole_flight = [f"wind.learn_intensity={v}" for v in ("true", "1", "yes")]
     settings = [item.replace(" ", "").lower() for item in args.settings]
     passes = any(item in whole_flight for item in settings)
-    enabled = [item.split("=", 1)[1] for item in settings if item.startswith("consistency.enabled=")]
-    tests_off = bool(enabled) and enabled[-1] in ("false", "0", "no")  # on by default
-    return "drag" not in [s.strip() for s in states] and not passes and tests_off
+    return "drag" not in [s.strip() for s in states] and not passes
 
 
 def _probe(path, present: set[str]):

@@ -27,10 +27,12 @@ import numpy as np
 
 from factors.power_factor import FactorHealth
 from factorwind.errors import EstimationError
+from factorwind.estimation.block_judge import BlockJudge, calibration_now, found, solved_whole
 from factorwind.estimation.graph import Chains, GraphBuilder
 from factorwind.estimation.inputs import InputCounts
 from factorwind.estimation.measurements import build_inputs, power_filter_delay
 from factorwind.estimation.model_uncertainty import all_considers
+from factorwind.estimation.monitor import Verdict
 from factorwind.estimation.online import Progress, new_fixed_lag_smoother, online_step
 from factorwind.estimation.run import gate_force_bias, power_counts
 from factorwind.estimation.sample_window import SampleWindow
@@ -110,6 +112,10 @@ class ChunkedOnline:
         self.k = 0
         self.epoch = 0  # the calibration epoch of the newest state
         self.result, self.held = _Result(), None  # held: the considered covariance of the last interval
+        # the consistency tests, judged block by block (block_judge.py)
+        self.judge = BlockJudge(cfg) if cfg.consistency.enabled else None
+        self.track: dict[int, np.ndarray] = {}  # the calibration variables' latest estimates, as run_online's
+        self.verdict: Verdict | None = None  # after finish(): the whole flight's, when judged
 
     def _thrust(self) -> str:
         return "esc" if "esc" in self.window.parts or "collective_thrust" not in self.window.parts \
@@ -118,6 +124,8 @@ class ChunkedOnline:
     def add(self, chunk: Flight) -> None:
         """Append a window's samples and estimate every block of intervals whose data are complete."""
         self.window.add(chunk)
+        if self.judge is not None:
+            self.judge.frozen.add(chunk.esc)
         if self.t0 is None and "pose" in self.window.parts and self._thrust() in self.window.parts:
             self.t0 = max(self.window.start("pose"), self.window.start(self._thrust()))
         if self.t0 is None:
@@ -155,15 +163,20 @@ class ChunkedOnline:
         r = self.result
         r.prepare += time.perf_counter() - tic
         wind, cov = np.zeros((m, 3)), np.zeros((m, 3, 3))
+        tracks: list[dict[int, np.ndarray]] = []
         try:
             for j in range(m):
                 tic = time.perf_counter()
                 online_step(self.smoother, builder, j, self.latest, window=False)
                 wind[j] = self.latest[WIND]
                 cov[j] = self.smoother.marginalCovariance(WIND.key(k0 + j))
+                if self.judge is not None:
+                    tracks.append(calibration_now(self.smoother, int(builder.epoch[j]), self.track))
                 r.seconds.append(time.perf_counter() - tic)
                 if self.progress is not None:
                     self.progress.update(1)
+            if self.judge is not None:  # the covariance scale of the tests, before the consider parameters
+                cov = cov * self.judge.add(builder, wind, cov, tracks, self.t0)[:, None, None]
             full, r.considered, r.model = all_considers(wind, cov, inputs, cfg, self.vehicle,
                                                         calibrated=self.calibration is not None,
                                                         force_bias_estimated=self.chains.force_bias, held=self.held)
@@ -197,7 +210,11 @@ class ChunkedOnline:
         summary.factor_failures = self.health.failures
         if not np.all(np.isfinite(wind)):
             raise EstimationError("the estimate contains non-finite values; the data do not determine the wind")
-        return WindSeries("online", t, wind, cov, summary, update_seconds=np.array(r.seconds))
+        series = WindSeries("online", t, wind, cov, summary, update_seconds=np.array(r.seconds))
+        if self.judge is not None:  # the verdict's flags and /contact series, when it asks for no re-solve
+            assert self.t0 is not None
+            self.verdict = self.judge.finish(series, self.t0, r.power_delay)
+        return series
 
 
 def estimate_online_chunks(chunks: Iterable[Flight], vehicle: Vehicle, config: EstimatorConfig,
@@ -205,12 +222,19 @@ def estimate_online_chunks(chunks: Iterable[Flight], vehicle: Vehicle, config: E
                            history: float | None = None, path: Path | None = None,
                            progress: Progress | None = None) -> WindSeries:
     """The ``online`` method over ``chunks`` (a flight's windows in time order); ``config`` as given (the
-    force-bias gate is the caller's: :func:`estimate_online_file` applies it)."""
+    force-bias gate is the caller's: :func:`estimate_online_file` applies it).  With the consistency tests on,
+    a flight whose verdict asks for re-solves (a sensor fault, a contact) gets the plain windowed estimate and a
+    note saying so: :func:`estimate_online_file` solves such a flight whole instead."""
     run = ChunkedOnline(vehicle, config, calibration, block_seconds=block_seconds, history=history, path=path,
                         progress=progress)
     for chunk in chunks:
         run.add(chunk)
-    return run.finish()
+    series = run.finish()
+    if run.verdict is not None and run.verdict.asks_more(None):
+        assert isinstance(series.summary, GraphSummary)
+        series.summary.notes.append(f"consistency: {found(run.verdict)}: not re-solved (that needs the whole "
+                                    "flight); this windowed estimate is not judged")
+    return series
 
 
 def heading_range_chunks(chunks: Iterable[Flight]) -> float:
@@ -243,9 +267,12 @@ def estimate_online_file(path: str | Path, vehicle: Vehicle, config: EstimatorCo
         spread = heading_range if heading_range is not None else heading_range_chunks(
             iter_chunks(path, seconds=60.0, required=("/pose",), topics=("/pose",)))
         cfg, note = gate_force_bias(config, spread)
-    series = estimate_online_chunks(iter_chunks(path, seconds=seconds, required=("/pose",), topics=topics),
-                                    vehicle, cfg, calibration, block_seconds=block_seconds, path=path,
-                                    progress=progress)
+    run = ChunkedOnline(vehicle, cfg, calibration, block_seconds=block_seconds, path=path, progress=progress)
+    for chunk in iter_chunks(path, seconds=seconds, required=("/pose",), topics=topics):
+        run.add(chunk)
+    series = run.finish()
+    if run.verdict is not None and run.verdict.asks_more(None):
+        return solved_whole(path, vehicle, config, calibration, topics, run.verdict)
     assert isinstance(series.summary, GraphSummary)
     series.summary.notes = [note] if note else []
     return series

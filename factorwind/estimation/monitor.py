@@ -36,7 +36,16 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from factorwind.estimation.consistency import DRAG, Track, interval_statistics, rotor_source, window_sum, windowed_test
+from factorwind.estimation.consistency import (
+    DRAG,
+    IntervalStatistics,
+    PowerSums,
+    Track,
+    interval_statistics,
+    rotor_source,
+    window_sum,
+    windowed_test,
+)
 from factorwind.estimation.inputs import GraphInputs, state_index
 from factorwind.estimation.rotor_reference import referred_power, with_power_scaled
 
@@ -104,17 +113,27 @@ def _run_lengths(x: np.ndarray, t: np.ndarray, causal: bool) -> np.ndarray:
 
 def frozen_rotors(flight: Flight, inputs: GraphInputs, seconds: float, causal: bool) -> dict[str, np.ndarray]:
     """Intervals (K, n) bool where a rotor's raw ESC ``current`` or ``rotor_speed`` has been frozen ≥ ``seconds``."""
-    esc, K = flight.esc, inputs.n_states
-    out: dict[str, np.ndarray] = {}
+    esc = flight.esc
     if esc is None or not inputs.has_power:
-        return out
-    k = state_index(esc.t - inputs.power_delay, inputs.t_start[0], inputs.dt, K)
-    for name in ("current", "rotor_speed"):
-        x = np.asarray(getattr(esc, name), dtype=float)
-        mask = np.zeros((K, x.shape[1]), bool)
-        for i in range(x.shape[1]):
-            frozen = _run_lengths(x[:, i], esc.t, causal) >= seconds
-            mask[k[frozen], i] = True
+        return {}
+    times = {name: [esc.t[_run_lengths(x[:, i], esc.t, causal) >= seconds] for i in range(x.shape[1])]
+             for name, x in ((n, np.asarray(getattr(esc, n), dtype=float)) for n in FROZEN_READINGS)}
+    return frozen_masks(times, inputs.t_start[0], inputs.dt, inputs.n_states, inputs.power_delay)
+
+
+FROZEN_READINGS = ("current", "rotor_speed")
+
+
+def frozen_masks(times: dict[str, list[np.ndarray]], t0: float, dt: float, n_states: int,
+                 power_delay: float) -> dict[str, np.ndarray]:
+    """(K, n) bool per reading: the intervals of the grid (first start ``t0``, ``dt``, ``n_states``) that hold
+    a frozen sample, from each rotor's frozen sample times ``times[name][i]`` (s, ESC clock: ``power_delay``
+    before the interval the sample's power belongs to)."""
+    out = {}
+    for name, rotors in times.items():
+        mask = np.zeros((n_states, len(rotors)), bool)
+        for i, t in enumerate(rotors):
+            mask[state_index(t - power_delay, t0, dt, n_states), i] = True
         out[name] = mask
     return out
 
@@ -171,12 +190,16 @@ def cover_both(covariance: np.ndarray, flags: list[list[str]], drag_wind: np.nda
 
 def episodes(flags: list[list[str]], inputs: GraphInputs) -> list[Episode]:
     """The runs of consecutive intervals carrying each flag, in order of their start."""
+    return _episodes(flags, inputs.t_start, inputs.t_end)
+
+
+def _episodes(flags: list[list[str]], t_start: np.ndarray, t_end: np.ndarray) -> list[Episode]:
     out = []
     for flag in sorted({f for row in flags for f in row}):
         on = np.array([flag in row for row in flags])
         edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
         for a, b in zip(edges[::2], edges[1::2], strict=True):
-            out.append(Episode(flag, float(inputs.t_start[a]), float(inputs.t_end[b - 1])))
+            out.append(Episode(flag, float(t_start[a]), float(t_end[b - 1])))
     return sorted(out, key=lambda e: (e.start, e.flag))
 
 
@@ -226,13 +249,25 @@ def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorC
           causal: bool, frozen: dict[str, np.ndarray], applied: Verdict | None = None) -> Verdict:
     """The verdict on the estimate ``wind`` (K,3) NED m/s of ``builder``'s graph (see the module docstring);
     ``applied``: what the solve had excluded and down-weighted (contact episodes go on next to it)."""
-    c, inputs = cfg.consistency, builder.inputs
-    K = inputs.n_states
-    width = max(1, int(round(c.window * cfg.state_rate)))
     stats, power = interval_statistics(builder, wind, track)
+    verdict = decide(stats, power, builder.inputs.t_start, builder.inputs.t_end, cfg, causal, frozen, applied)
+    if verdict.excluded.any():
+        verdict.power_scale = referred_power(builder, wind, track, verdict.excluded, cfg.consistency.reference_seconds)
+    return verdict
+
+
+def decide(stats: IntervalStatistics, power: PowerSums | None, t_start: np.ndarray, t_end: np.ndarray,
+           cfg: EstimatorConfig, causal: bool, frozen: dict[str, np.ndarray], applied: Verdict | None = None,
+           t_first: float | None = None) -> Verdict:
+    """The verdict from the per-interval statistics (:func:`.consistency.interval_statistics`, K rows, which may
+    be concatenated block by block) on the interval grid ``t_start``, ``t_end`` (K,) s, without the other rotors'
+    power reference (:func:`judge` adds it where a rotor is excluded).  ``t_first``: the flight's first interval
+    start (default ``t_start[0]``), from which the first ``solver.lag`` s are not judged."""
+    c, K = cfg.consistency, len(t_start)
+    width = max(1, int(round(c.window * cfg.state_rate)))
     test = windowed_test(stats, power, width, causal, c.false_alarm, c.power_gate)
     n = 0 if power is None else power.sums.shape[1]
-    judged = inputs.t_start - inputs.t_start[0] >= cfg.solver.lag
+    judged = t_start - (t_start[0] if t_first is None else t_first) >= cfg.solver.lag
     fails = test.fails & judged[:, None]
     outlier = _rotor_decisions(test, n, c.rotor_outlier) & judged[:, None]
     excluded = outlier.copy()
@@ -255,8 +290,7 @@ def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorC
         drag_scale = np.where(contact, np.sqrt(np.nan_to_num(test.variance_ratio[:, d], nan=1.0)), 1.0)
         widened[contact, d] = False  # down-weighted instead
     scale = np.where(widened, np.nan_to_num(test.variance_ratio, nan=1.0), 1.0).max(axis=1, initial=1.0)
-    power_scale = referred_power(builder, wind, track, excluded, c.reference_seconds) if excluded.any() else None
-    return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), episodes(flags, inputs), power_scale)
+    return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), _episodes(flags, t_start, t_end))
 
 
 def excluded_by(frozen: dict[str, np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
