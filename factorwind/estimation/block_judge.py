@@ -25,9 +25,21 @@ import numpy as np
 
 from factorwind.estimation.consistency import IntervalStatistics, PowerSums, interval_statistics
 from factorwind.estimation.contact import ContactSeries, contact_episodes, contact_series
-from factorwind.estimation.monitor import FROZEN_READINGS, Verdict, decide, frozen_masks
+from factorwind.estimation.graph import GraphBuilder
+from factorwind.estimation.monitor import (
+    AMBIGUOUS,
+    CONTACT,
+    FROZEN_READINGS,
+    Verdict,
+    decide,
+    flag_runs,
+    from_onset,
+    frozen_masks,
+    reweighted,
+)
+from factorwind.estimation.rotor_reference import power_sums, referred_from_sums
 from factorwind.estimation.series import WindSeries
-from factorwind.estimation.summary import GraphSummary
+from factorwind.estimation.summary import FlagEpisode, GraphSummary
 from factorwind.estimation.symbols import CALIBRATION_CHAINS
 
 if TYPE_CHECKING:
@@ -35,7 +47,7 @@ if TYPE_CHECKING:
 
     from factorwind.calibration.model import Calibration
     from factorwind.estimation.config import EstimatorConfig
-    from factorwind.estimation.graph import GraphBuilder
+    from factorwind.estimation.inputs import GraphInputs
     from factorwind.flightlog.flight import Esc
     from factorwind.vehicle import Vehicle
 
@@ -87,71 +99,141 @@ def calibration_now(smoother: gtsam.IncrementalFixedLagSmoother, epoch: int,
 
 
 class BlockJudge:
-    """The judge's statistics of a flight's blocks, their covariance scales and ``/contact`` probabilities."""
+    """The judge's statistics of a flight's blocks, their covariance scales and ``/contact`` probabilities.
 
-    def __init__(self, cfg: EstimatorConfig) -> None:
-        self.cfg = cfg
+    ``applied``: the verdict (K rows) a re-solve applies (faulty rotors' power excluded, the others' referred;
+    no contact), with the ``frozen`` readings' masks (K, n) found by the first solve; None for the first solve.
+    """
+
+    def __init__(self, cfg: EstimatorConfig, applied: Verdict | None = None,
+                 frozen: dict[str, np.ndarray] | None = None) -> None:
+        self.cfg, self.applied, self.frozen_masks = cfg, applied, frozen
         self.frozen = FrozenReadings(cfg.consistency.frozen_seconds)
         self.width = max(1, int(round(cfg.consistency.window * cfg.state_rate)))
         self.sources: tuple[str, ...] | None = None
-        self.rows: dict[str, list[np.ndarray]] = {name: [] for name in ("chi2", "dof", "sums", "counts", "t_start",
-                                                                        "t_end", "probability")}
+        self.rows: dict[str, list[np.ndarray]] = {}
+        self.excluded_samples = 0
+        self.frozen_excluded = None
+        if frozen:
+            onset = int(np.ceil(cfg.consistency.frozen_seconds * cfg.state_rate - 1e-9))
+            self.frozen_excluded = np.any([from_onset(mask, onset) for mask in frozen.values()], axis=0)
 
-    def add(self, builder: GraphBuilder, wind: np.ndarray, cov: np.ndarray, track: list[dict[int, np.ndarray]],
-            t0: float) -> np.ndarray:
-        """Take a solved block (its graph, winds (m,3), covariances (m,3,3) and per-state calibration values; ``t0``
-        the flight's first interval start, s); returns the covariance scale (m,) of its intervals."""
-        stats, power = interval_statistics(builder, wind, track)
-        if self.sources is None:
-            self.sources = stats.sources
-        inputs, m = builder.inputs, len(wind)
-        for name, x in (("chi2", stats.chi2), ("dof", stats.dof), ("t_start", inputs.t_start),
-                        ("t_end", inputs.t_end)):
-            self.rows[name].append(x)
-        if power is not None:
-            self.rows["sums"].append(power.sums)
-            self.rows["counts"].append(power.counts)
-        stats_, power_, t_start, t_end = self._tail(m + self.width - 1)
+    def graph_inputs(self, inputs: GraphInputs, k0: int) -> GraphInputs:
+        """A block's inputs as the re-solve's graph takes them (:func:`.monitor.reweighted`)."""
+        if self.applied is None:
+            return inputs
+        rows = _rows(self.applied, k0, k0 + inputs.n_states)
+        assert rows is not None
+        out = reweighted(inputs, rows)
+        self.excluded_samples += _power_samples(inputs) - _power_samples(out)
+        return out
+
+    def add(self, builder: GraphBuilder, inputs: GraphInputs, wind: np.ndarray, cov: np.ndarray,
+            track: list[dict[int, np.ndarray]], t0: float) -> np.ndarray:
+        """Take a solved block (its graph, its unweighted ``inputs``, winds (m,3), covariances (m,3,3) and per-state
+        calibration values; ``t0`` the flight's first interval start, s); returns the covariance scale (m,)."""
+        m = len(wind)
+        self._keep("", *interval_statistics(builder, wind, track))
+        self._keep_rows(t_start=inputs.t_start, t_end=inputs.t_end)
+        first = builder
+        if self.applied is not None:  # the flags are the final solution's against the unweighted inputs
+            first = GraphBuilder(inputs, self.cfg, builder.vehicle, k0=builder.k0, t0=t0, chains=builder.chains)
+            self._keep("u_", *interval_statistics(first, wind, track))
+        if inputs.has_power and self.cfg.consistency.reference_seconds > 0:
+            self._keep_rows(**dict(zip(("ref_model", "ref_meas"), power_sums(builder, wind, track), strict=True)))
+        stats, power, t_start, t_end = self._tail("", m + self.width - 1)
         # the trailing windows reach width − 1 intervals back: the rows before this block decide as they will
-        scale = decide(stats_, power_, t_start, t_end, self.cfg, True, {}, t_first=t0).scale[-m:]
+        frozen = None if self.frozen_excluded is None else self.frozen_excluded[builder.k0 + m - len(t_start):
+                                                                                builder.k0 + m]
+        scale = decide(stats, power, t_start, t_end, self.cfg, True, {}, _rows(self.applied, builder.k0 + m -
+                       len(t_start), builder.k0 + m), t_first=t0, frozen_excluded=frozen).scale[-m:]
         if self.cfg.consistency.contact_state:
-            series = contact_series(builder, wind, cov * scale[:, None, None], track, {}, self.cfg)
-            self.rows["probability"].append(series.probability)
+            self._keep_rows(probability=contact_series(first, wind, cov * scale[:, None, None], track, {},
+                                                       self.cfg).probability)
         return scale
 
-    def _tail(self, rows: int | None = None) -> tuple[IntervalStatistics, PowerSums | None, np.ndarray, np.ndarray]:
-        """The statistics of the last ``rows`` intervals (all without), and their grid."""
-        def cat(name: str) -> np.ndarray:
-            parts, out, n = self.rows[name], [], 0
-            for part in reversed(parts):
-                if rows is not None and n >= rows:
-                    break
-                out.append(part)
-                n += len(part)
-            x = np.concatenate(out[::-1])
-            return x if rows is None else x[-rows:]
+    def _keep(self, prefix: str, stats: IntervalStatistics, power: PowerSums | None) -> None:
+        self.sources = stats.sources
+        self._keep_rows(**{prefix + "chi2": stats.chi2, prefix + "dof": stats.dof})
+        if power is not None:
+            self._keep_rows(**{prefix + "sums": power.sums, prefix + "counts": power.counts})
 
+    def _keep_rows(self, **rows: np.ndarray) -> None:
+        for name, x in rows.items():
+            self.rows.setdefault(name, []).append(x)
+
+    def _cat(self, name: str, rows: int | None = None) -> np.ndarray:
+        """The last ``rows`` rows of ``name`` (all without)."""
+        parts, out, n = self.rows[name], [], 0
+        for part in reversed(parts):
+            if rows is not None and n >= rows:
+                break
+            out.append(part)
+            n += len(part)
+        x = np.concatenate(out[::-1])
+        return x if rows is None else x[-rows:]
+
+    def _tail(self, prefix: str, rows: int | None = None
+              ) -> tuple[IntervalStatistics, PowerSums | None, np.ndarray, np.ndarray]:
+        """The statistics of the last ``rows`` intervals (all without), and their grid."""
         assert self.sources is not None
-        power = PowerSums(cat("sums"), cat("counts")) if self.rows["sums"] else None
-        return IntervalStatistics(self.sources, cat("chi2"), cat("dof")), power, cat("t_start"), cat("t_end")
+        power = PowerSums(self._cat(prefix + "sums", rows), self._cat(prefix + "counts", rows)) \
+            if prefix + "sums" in self.rows else None
+        return (IntervalStatistics(self.sources, self._cat(prefix + "chi2", rows), self._cat(prefix + "dof", rows)),
+                power, self._cat("t_start", rows), self._cat("t_end", rows))
 
     def finish(self, series: WindSeries, t0: float, power_delay: float) -> Verdict:
         """The verdict on the whole flight (its statistics and frozen readings on the grid of ``series``, first
-        start ``t0``); when it asks for no re-solve, ``series`` gets its flags and ``/contact`` series."""
-        has_power = "power" in self.cfg.sources and self.rows["sums"]
-        frozen = self.frozen.masks(t0, 1.0 / self.cfg.state_rate, len(series.t), power_delay) if has_power else {}
-        stats, power, t_start, t_end = self._tail()
-        verdict = decide(stats, power, t_start, t_end, self.cfg, True, frozen)
-        if verdict.asks_more(None):
-            return verdict
-        series.flags = verdict.flags
-        if self.cfg.consistency.contact_state:  # the graph held no contact force: only the probability is not 0
+        start ``t0``); ``series`` gets its flags, episodes and ``/contact`` series (the final solve's, when the
+        verdict asks for no other)."""
+        c = self.cfg.consistency
+        if self.frozen_masks is None:
+            has_power = "power" in self.cfg.sources and "sums" in self.rows
+            self.frozen_masks = self.frozen.masks(t0, 1.0 / self.cfg.state_rate, len(series.t), power_delay) \
+                if has_power else {}
+        stats, power, t_start, t_end = self._tail("")
+        verdict = decide(stats, power, t_start, t_end, self.cfg, True, self.frozen_masks, self.applied)
+        if verdict.excluded.any() and "ref_model" in self.rows:
+            model, meas = self._cat("ref_model"), self._cat("ref_meas")
+            verdict.power_scale = referred_from_sums(lambda ref: (model[ref], meas[ref]), verdict.excluded,
+                                                     max(1, int(round(c.reference_seconds * self.cfg.state_rate))))
+        flags = verdict.flags
+        if self.applied is not None:  # as run._consistent_solve merges them
+            u_stats, u_power, _, _ = self._tail("u_")
+            final = decide(u_stats, u_power, t_start, t_end, self.cfg, True, self.frozen_masks).flags
+            flags = [sorted({f for f in a if f not in (CONTACT, AMBIGUOUS)} |
+                            {f for f in b if f in (CONTACT, AMBIGUOUS)}) for a, b in zip(final, self.applied.flags,
+                                                                                     strict=True)]
+        series.flags = flags
+        assert isinstance(series.summary, GraphSummary)
+        series.summary.excluded_power_samples = self.excluded_samples
+        series.summary.flag_episodes = [FlagEpisode(e.flag, e.start, e.end) for e in flag_runs(flags, t_start, t_end)]
+        if c.contact_state:  # the graph held no contact force: only the probability is not 0
             K = len(series.t)
             series.contact = ContactSeries(series.t.copy(), np.zeros((K, 3)), np.zeros((K, 3, 3)),
-                                           np.concatenate(self.rows["probability"]))
-            assert isinstance(series.summary, GraphSummary)
+                                           self._cat("probability"))
             series.summary.contact_episodes = contact_episodes(series.contact, 1.0 / self.cfg.state_rate)
         return verdict
+
+
+def _rows(verdict: Verdict | None, a: int, b: int) -> Verdict | None:
+    """Intervals a..b of ``verdict``."""
+    if verdict is None:
+        return None
+    return Verdict(verdict.flags[a:b], verdict.scale[a:b], verdict.excluded[a:b], verdict.drag_scale[a:b],
+                   power_scale=None if verdict.power_scale is None else verdict.power_scale[a:b])
+
+
+def _power_samples(inputs: GraphInputs) -> int:
+    return sum(len(b) for b in inputs.power if b is not None)
+
+
+def resolvable(verdict: Verdict, again: bool) -> bool:
+    """Whether the re-solve ``verdict`` asks for can run in windows: it excludes and refers rotors' power only (a
+    contact's drag σ, its force state, and its episode dated back need the whole flight), and a solve may follow
+    (``again``; the last one's verdict is the whole flight's)."""
+    contact = any(f in (CONTACT, AMBIGUOUS) for row in verdict.flags for f in row)
+    return again and not contact and not bool(np.any(verdict.drag_scale > 1.0))
 
 
 def found(verdict: Verdict) -> str:

@@ -27,7 +27,7 @@ import numpy as np
 
 from factors.power_factor import FactorHealth
 from factorwind.errors import EstimationError
-from factorwind.estimation.block_judge import BlockJudge, calibration_now, found, solved_whole
+from factorwind.estimation.block_judge import BlockJudge, calibration_now, found, resolvable, solved_whole
 from factorwind.estimation.graph import Chains, GraphBuilder
 from factorwind.estimation.inputs import InputCounts
 from factorwind.estimation.measurements import build_inputs, power_filter_delay
@@ -95,7 +95,8 @@ class ChunkedOnline:
 
     def __init__(self, vehicle: Vehicle, cfg: EstimatorConfig, calibration: Calibration | None = None, *,
                  block_seconds: float = 10.0, history: float | None = None, path: Path | None = None,
-                 progress: Progress | None = None) -> None:
+                 progress: Progress | None = None, applied: Verdict | None = None,
+                 frozen: dict[str, np.ndarray] | None = None) -> None:
         if not block_seconds > 0:
             raise EstimationError(f"block_seconds: expected a positive number of s, got {block_seconds!r}")
         self.vehicle = calibration.apply(vehicle) if calibration is not None else vehicle
@@ -113,7 +114,7 @@ class ChunkedOnline:
         self.epoch = 0  # the calibration epoch of the newest state
         self.result, self.held = _Result(), None  # held: the considered covariance of the last interval
         # the consistency tests, judged block by block (block_judge.py)
-        self.judge = BlockJudge(cfg) if cfg.consistency.enabled else None
+        self.judge = BlockJudge(cfg, applied, frozen) if cfg.consistency.enabled else None
         self.track: dict[int, np.ndarray] = {}  # the calibration variables' latest estimates, as run_online's
         self.verdict: Verdict | None = None  # after finish(): the whole flight's, when judged
 
@@ -159,7 +160,8 @@ class ChunkedOnline:
         tic = time.perf_counter()
         inputs = build_inputs(self.window.flight(self.path), self.vehicle, cfg, causal=True,
                               calibration=self.calibration, block=(self.t0, k0, m, last))
-        builder = GraphBuilder(inputs, cfg, self.vehicle, k0=k0, t0=self.t0, chains=self.chains, health=self.health)
+        graph = inputs if self.judge is None else self.judge.graph_inputs(inputs, k0)  # a re-solve's: reweighted
+        builder = GraphBuilder(graph, cfg, self.vehicle, k0=k0, t0=self.t0, chains=self.chains, health=self.health)
         r = self.result
         r.prepare += time.perf_counter() - tic
         wind, cov = np.zeros((m, 3)), np.zeros((m, 3, 3))
@@ -176,7 +178,7 @@ class ChunkedOnline:
                 if self.progress is not None:
                     self.progress.update(1)
             if self.judge is not None:  # the covariance scale of the tests, before the consider parameters
-                cov = cov * self.judge.add(builder, wind, cov, tracks, self.t0)[:, None, None]
+                cov = cov * self.judge.add(builder, inputs, wind, cov, tracks, self.t0)[:, None, None]
             full, r.considered, r.model = all_considers(wind, cov, inputs, cfg, self.vehicle,
                                                         calibrated=self.calibration is not None,
                                                         force_bias_estimated=self.chains.force_bias, held=self.held)
@@ -267,12 +269,19 @@ def estimate_online_file(path: str | Path, vehicle: Vehicle, config: EstimatorCo
         spread = heading_range if heading_range is not None else heading_range_chunks(
             iter_chunks(path, seconds=60.0, required=("/pose",), topics=("/pose",)))
         cfg, note = gate_force_bias(config, spread)
-    run = ChunkedOnline(vehicle, cfg, calibration, block_seconds=block_seconds, path=path, progress=progress)
-    for chunk in iter_chunks(path, seconds=seconds, required=("/pose",), topics=topics):
-        run.add(chunk)
-    series = run.finish()
-    if run.verdict is not None and run.verdict.asks_more(None):
-        return solved_whole(path, vehicle, config, calibration, topics, run.verdict)
+    applied, frozen, c = None, None, cfg.consistency
+    for solve in range(c.max_passes if c.enabled else 1):  # the consistency tests' re-solves, as run.py's
+        run = ChunkedOnline(vehicle, cfg, calibration, block_seconds=block_seconds, path=path, progress=progress,
+                            applied=applied, frozen=frozen)
+        for chunk in iter_chunks(path, seconds=seconds, required=("/pose",), topics=topics):
+            run.add(chunk)
+        series, verdict = run.finish(), run.verdict
+        if verdict is None or not verdict.asks_more(applied, c.contact_state):
+            break
+        if not resolvable(verdict, solve + 1 < c.max_passes):
+            return solved_whole(path, vehicle, config, calibration, topics, verdict)
+        applied = verdict if applied is None else applied.merged(verdict)
+        frozen = run.judge.frozen_masks if run.judge is not None else None
     assert isinstance(series.summary, GraphSummary)
     series.summary.notes = [note] if note else []
     return series

@@ -190,10 +190,11 @@ def cover_both(covariance: np.ndarray, flags: list[list[str]], drag_wind: np.nda
 
 def episodes(flags: list[list[str]], inputs: GraphInputs) -> list[Episode]:
     """The runs of consecutive intervals carrying each flag, in order of their start."""
-    return _episodes(flags, inputs.t_start, inputs.t_end)
+    return flag_runs(flags, inputs.t_start, inputs.t_end)
 
 
-def _episodes(flags: list[list[str]], t_start: np.ndarray, t_end: np.ndarray) -> list[Episode]:
+def flag_runs(flags: list[list[str]], t_start: np.ndarray, t_end: np.ndarray) -> list[Episode]:
+    """:func:`episodes` on the grid ``t_start``, ``t_end`` (K,) s."""
     out = []
     for flag in sorted({f for row in flags for f in row}):
         on = np.array([flag in row for row in flags])
@@ -258,11 +259,12 @@ def judge(builder: GraphBuilder, wind: np.ndarray, track: Track, cfg: EstimatorC
 
 def decide(stats: IntervalStatistics, power: PowerSums | None, t_start: np.ndarray, t_end: np.ndarray,
            cfg: EstimatorConfig, causal: bool, frozen: dict[str, np.ndarray], applied: Verdict | None = None,
-           t_first: float | None = None) -> Verdict:
+           t_first: float | None = None, frozen_excluded: np.ndarray | None = None) -> Verdict:
     """The verdict from the per-interval statistics (:func:`.consistency.interval_statistics`, K rows, which may
     be concatenated block by block) on the interval grid ``t_start``, ``t_end`` (K,) s, without the other rotors'
     power reference (:func:`judge` adds it where a rotor is excluded).  ``t_first``: the flight's first interval
-    start (default ``t_start[0]``), from which the first ``solver.lag`` s are not judged."""
+    start (default ``t_start[0]``), from which the first ``solver.lag`` s are not judged; ``frozen_excluded``
+    (K, n): the frozen readings' exclusion when found beforehand (a block of a flight whose readings are known)."""
     c, K = cfg.consistency, len(t_start)
     width = max(1, int(round(c.window * cfg.state_rate)))
     test = windowed_test(stats, power, width, causal, c.false_alarm, c.power_gate)
@@ -274,6 +276,8 @@ def decide(stats: IntervalStatistics, power: PowerSums | None, t_start: np.ndarr
     onset = int(np.ceil(c.frozen_seconds * cfg.state_rate - 1e-9)) if causal else 0
     for mask in frozen.values():
         excluded |= from_onset(mask, onset)
+    if frozen_excluded is not None:
+        excluded |= frozen_excluded
     flags: list[list[str]] = [[] for _ in range(K)]
     for name, mask in frozen.items():
         for k, i in zip(*np.nonzero(mask), strict=True):
@@ -290,7 +294,7 @@ def decide(stats: IntervalStatistics, power: PowerSums | None, t_start: np.ndarr
         drag_scale = np.where(contact, np.sqrt(np.nan_to_num(test.variance_ratio[:, d], nan=1.0)), 1.0)
         widened[contact, d] = False  # down-weighted instead
     scale = np.where(widened, np.nan_to_num(test.variance_ratio, nan=1.0), 1.0).max(axis=1, initial=1.0)
-    return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), _episodes(flags, t_start, t_end))
+    return Verdict(flags, scale, excluded, np.maximum(drag_scale, 1.0), flag_runs(flags, t_start, t_end))
 
 
 def excluded_by(frozen: dict[str, np.ndarray], shape: tuple[int, ...]) -> np.ndarray:

@@ -32,6 +32,8 @@ from factorwind.estimation.consistency import Track, track_at
 from factorwind.estimation.symbols import POWER_GAIN
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from factorwind.estimation.graph import GraphBuilder
     from factorwind.estimation.inputs import GraphInputs
 
@@ -68,18 +70,30 @@ def referred_power(builder: GraphBuilder, wind: np.ndarray, track: Track, exclud
     rotor's Σ g P_model / Σ P_meas over ``seconds`` before the exclusion began, at the estimate ``wind`` (K,3)
     NED m/s, over the same ratio of all rotors; 1 elsewhere, where the reference holds no samples of the
     rotor, and with ``seconds`` 0."""
+    if seconds <= 0 or not excluded.any() or not builder.inputs.has_power:
+        return np.ones(excluded.shape)
+    return referred_from_sums(lambda ref: _power_sums(builder, wind, track, ref), excluded,
+                              max(1, int(round(seconds / builder.inputs.dt))))
+
+
+def power_sums(builder: GraphBuilder, wind: np.ndarray, track: Track) -> tuple[np.ndarray, np.ndarray]:
+    """(K, n) Σ g P_model and Σ P_meas (W) of every interval of ``builder``: a block's part of the reference."""
+    return _power_sums(builder, wind, track, np.arange(builder.inputs.n_states))
+
+
+def referred_from_sums(sums: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], excluded: np.ndarray,
+                       width: int) -> np.ndarray:
+    """:func:`referred_power` from ``sums`` (intervals → their (len, n) Σ g P_model and Σ P_meas) over ``width``
+    intervals before each run of exclusions."""
     K, n = excluded.shape
     scale = np.ones((K, n))
-    if seconds <= 0 or not excluded.any() or not builder.inputs.has_power:
-        return scale
     any_out = np.asarray(excluded.any(axis=1), dtype=bool)
-    width = max(1, int(round(seconds / builder.inputs.dt)))
     for a, b in _runs(any_out):
         ref = np.arange(max(0, a - width), a)
         ref = ref[~any_out[ref]]
         if len(ref) == 0:
             continue
-        model, meas = _power_sums(builder, wind, track, ref)
+        model, meas = sums(ref)
         m, p = model.sum(axis=0), meas.sum(axis=0)
         seen = p > 0
         if not seen.any():

@@ -85,20 +85,31 @@ def _faulty_flight(tmp_path, fault):
     return path
 
 
-@pytest.mark.parametrize("kind", ["stuck", "push"])
-def test_a_flight_with_a_fault_or_a_contact_falls_back_to_the_whole_flight(tmp_path, kind):
-    from factorwind.sim.faults import Push, StuckEsc
+def test_a_stuck_esc_is_re_solved_in_windows_and_equals_the_whole_flight(tmp_path):
+    from factorwind.sim.faults import StuckEsc
 
-    fault = StuckEsc(start=12.0, duration=8.0, rotor=2) if kind == "stuck" else \
-        Push(start=14.0, duration=4.0, force=(12.0, 0.0, 0.0))
-    path = _faulty_flight(tmp_path, fault)
+    path = _faulty_flight(tmp_path, StuckEsc(start=12.0, duration=8.0, rotor=2))
     flight = read_flight(path, required=("/pose",), topics=TOPICS)
     cfg = sample_config(flight)
     windowed = estimate_online_file(path, flight.vehicle, cfg, seconds=7.0, block_seconds=10.0)
     whole = estimate(flight, method="online", config=cfg)
-    flag = "rotor 3 current frozen" if kind == "stuck" else "contact"
-    assert any(e.flag == flag for e in whole.summary.flag_episodes)
-    assert any("re-solved on the whole flight" in note and flag in note for note in windowed.summary.notes)
+    assert any(e.flag == "rotor 3 current frozen" for e in whole.summary.flag_episodes)
+    assert whole.summary.excluded_power_samples > 0
+    assert not any("whole flight" in note for note in windowed.summary.notes)  # excluded and re-solved in windows
+    assert_same_judged(windowed, whole)
+    np.testing.assert_allclose(windowed.contact.probability, whole.contact.probability, atol=1e-9)
+
+
+def test_a_push_falls_back_to_the_whole_flight_and_says_so(tmp_path):
+    from factorwind.sim.faults import Push
+
+    path = _faulty_flight(tmp_path, Push(start=14.0, duration=4.0, force=(12.0, 0.0, 0.0)))
+    flight = read_flight(path, required=("/pose",), topics=TOPICS)
+    cfg = sample_config(flight)
+    windowed = estimate_online_file(path, flight.vehicle, cfg, seconds=7.0, block_seconds=10.0)
+    whole = estimate(flight, method="online", config=cfg)
+    assert any(e.flag == "contact" for e in whole.summary.flag_episodes)
+    assert any("re-solved on the whole flight" in note and "contact" in note for note in windowed.summary.notes)
     assert_same_judged(windowed, whole)
 
 
