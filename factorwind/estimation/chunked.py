@@ -14,7 +14,9 @@ before the block's first sample, and the samples are binned as the whole flight'
 estimates equal to the whole-flight run's to well below their printed precision
 (``tests/factorwind/estimation/test_chunked.py``).  The force-bias gate needs the whole flight's heading
 range: the file form reads /pose for it first (or is given it).  Only the samples since the oldest window
-are held, plus the (K,3) winds and (K,3,3) covariances of the result.
+are held, plus the (K,3) winds and (K,3,3) covariances of the result.  With ``consistency.enabled`` the
+tests judge block by block (:mod:`.block_judge`) and rotor exclusions are re-solved by reading the file again;
+a contact's re-solve reads the flight whole.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ import pytest
 from factorwind.demo import SAMPLE
 from factorwind.estimation import EstimatorConfig, SensorNoise, estimate
 from factorwind.estimation.block_judge import FrozenReadings
-from factorwind.estimation.chunked import ChunkedOnline, estimate_online_file
+from factorwind.estimation.chunked import ChunkedOnline, estimate_online_chunks, estimate_online_file
 from factorwind.estimation.monitor import frozen_masks, frozen_rotors
 from factorwind.flightlog import iter_chunks, read_flight
 from factorwind.flightlog.flight import Esc
@@ -97,7 +97,10 @@ def test_a_stuck_esc_is_re_solved_in_windows_and_equals_the_whole_flight(tmp_pat
     assert whole.summary.excluded_power_samples > 0
     assert not any("whole flight" in note for note in windowed.summary.notes)  # excluded and re-solved in windows
     assert_same_judged(windowed, whole)
-    np.testing.assert_allclose(windowed.contact.probability, whole.contact.probability, atol=1e-9)
+    # windows without a file to read again: the plain windowed estimate, and a note
+    chunks = estimate_online_chunks(iter_chunks(path, seconds=7.0, required=("/pose",), topics=TOPICS),
+                                    flight.vehicle, cfg)
+    assert any("rotor 3 current frozen: not re-solved" in note for note in chunks.summary.notes)
 
 
 def test_a_push_falls_back_to_the_whole_flight_and_says_so(tmp_path):
