@@ -127,3 +127,16 @@ def test_a_five_minute_clean_flight_judged_in_windows_equals_the_whole_flight(tm
     windowed = estimate_online_file(path, flight.vehicle, cfg)
     assert not any("re-solved" in note for note in windowed.summary.notes)
     assert_same_judged(windowed, estimate(flight, method="online", config=cfg))
+
+
+def test_only_rotor_exclusions_with_a_solve_left_are_re_solved_in_windows():
+    from factorwind.estimation.block_judge import resolvable
+    from factorwind.estimation.monitor import CONTACT, Verdict
+
+    excluded = np.zeros((4, 2), bool)
+    excluded[2, 1] = True
+    rotor = Verdict([[], [], ["rotor 2 inconsistent"], []], np.ones(4), excluded, np.ones(4))
+    assert resolvable(rotor, again=True)
+    assert not resolvable(rotor, again=False)  # the last allowed solve: the whole flight's verdict holds
+    contact = Verdict([[], [CONTACT], [], []], np.ones(4), np.zeros((4, 2), bool), np.r_[1.0, 2.0, 1.0, 1.0])
+    assert not resolvable(contact, again=True)
