@@ -34,11 +34,12 @@ def _run(tmp_path, scenario, duration, seed, **top):
         CONFIG | top | {"calibration.states": ("force_bias",)}))
     m_plain = metrics(plain.t, plain.wind, plain.covariance, flight.wind_truth.t, flight.wind_truth.wind, skip=5)
     m["rmse_uncalibrated"] = m_plain["rmse"]
+    m["notes"] = s.summary.notes
     return s.summary.calibration, m
 
 
 @pytest.mark.slow
-def test_drag_scale_is_learned_from_legs_and_reported_undetermined_in_hover(tmp_path):
+def test_drag_scale_is_learned_from_legs_and_refused_in_a_yawing_hover(tmp_path):
     cal, m = _run(tmp_path, "calibration-legs", 120.0, 5)
     scale = cal["drag_scale"]
     value, sigma = np.array(scale.value[:2]), np.array(scale.sigma[:2])
@@ -48,11 +49,12 @@ def test_drag_scale_is_learned_from_legs_and_reported_undetermined_in_hover(tmp_
     horizontal, uncalibrated = np.hypot(*m["rmse"][:2]), np.hypot(*m["rmse_uncalibrated"][:2])
     assert horizontal < 0.8 * uncalibrated, (horizontal, uncalibrated)
 
-    # yawing hover, drag alone: the drag scale trades with the wind speed; the graph says so instead of guessing
-    cal, _ = _run(tmp_path, "paper-validation", 60.0, 5, sources=("drag",))
-    scale = cal["drag_scale"]
-    assert not any(scale.determined[:2]), scale
-    assert np.min(scale.sigma[:2]) > 0.5 * scale.prior_sigma[0]
+    # yawing hover, drag alone: the drag scale trades with the wind speed; the estimate refuses it (held at the
+    # file's, its prior σ in the covariance) and says why, instead of guessing
+    cal, m = _run(tmp_path, "paper-validation", 60.0, 5, sources=("drag",))
+    assert "drag_scale" not in cal or not any(cal["drag_scale"].determined[:2]), cal.get("drag_scale")
+    assert any("did not separate the drag scale from the wind" in note for note in m["notes"]), m["notes"]
+    assert np.all(np.array(m["coverage_2sigma"][:2]) >= 0.9), m["coverage_2sigma"]
     # with power (figure of merit known) the rotors measure the airspeed's size, which fixes the scale in hover too
     cal, _ = _run(tmp_path, "paper-validation", 60.0, 5)
     scale = cal["drag_scale"]
