@@ -176,7 +176,8 @@ class ConsistencySettings:
 
     enabled: bool = setting(True, unit="", check=Check("bool"),
                             meaning="judge the estimate: flags, widened covariance, faulty rotors excluded, contacts "
-                            "held (it costs ~3 % of the online estimate, ~1 % smoothed, on contact-free flights)")
+                            "held (on contact-free flights ~3 % of the online estimate and ~1 % smoothed on 160 s "
+                            "flights, 12 % online on an 18-minute one)")
     window: float = setting(1.0, unit="s", check=_POS, meaning="window of the consistency tests")
     false_alarm: float = setting(1e-4, unit="1", check=Check("fraction"),
                                  meaning="drag: false-alarm probability of one window's chi-square test")
