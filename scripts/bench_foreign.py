@@ -252,6 +252,55 @@ def _lstsq(A, y):
     return coef / scale, float(s[0] / max(s[-1], 1e-300))
 
 
+# ------------------------------------------------------------------------------------------ diagnosis
+
+
+def _drag_model(cal: Calibration, vehicle):
+    """The calibrated drag force (N, 3) body FRD at airspeeds ``v`` (N, 3) and rotor-speed sums ``ss``."""
+    D, c = np.asarray(cal.drag_linear), 0.5 * vehicle.air_density * np.asarray(cal.drag_quadratic_area)
+    return lambda v, ss: ss[:, None] * v @ D.T + quadratic_drag(v, c)
+
+
+def implied_wind_error(model, v, ss, R_bn, residual):
+    """(N, 3) NED m/s: the wind error that a force residual (N, 3) body FRD makes when the drag model alone explains
+    the force, Δw = −R J⁻¹ r with J = ∂F/∂v at the airspeed ``v``."""
+    J = np.zeros((len(v), 3, 3))
+    for j in range(3):
+        dv = np.zeros(3)
+        dv[j] = 1e-4
+        J[:, :, j] = (model(v + dv, ss) - model(v - dv, ss)) / 2e-4
+    return -np.einsum("nij,nj->ni", R_bn, np.linalg.solve(J, residual[..., None])[..., 0])
+
+
+def diagnose(log, raw: fr.RotorPyFlight, cal: Calibration, vehicle) -> str:
+    """One test flight's model errors at its true airspeed, on 0.1 s means: RotorPy's noise-free force against the
+    calibrated drag model (the horizontal residual and the vertical one, whose translational lift the model lacks),
+    the horizontal wind error each implies (std N / E m/s, lag-1 at 0.1 s), the drag scale this flight alone would
+    fit per horizontal axis, and its accelerometer's true bias (the per-flight constant the estimate must find)."""
+    model, t = _drag_model(cal, vehicle), log.imu.t
+    pose = pose_at(log.pose, t)
+    wind = np.stack([np.interp(t, log.wind_truth.t, log.wind_truth.wind[:, j]) for j in range(3)], 1)
+    v = np.einsum("nji,nj->ni", pose.R_bn, pose.velocity - wind)
+    flu = np.array([1.0, -1.0, -1.0])
+    speeds = raw.state["rotor_speeds"]
+    thrust = (vehicle.air_density * vehicle.diameters**4 * vehicle.c_t * speeds**2) @ vehicle.rotor_axes
+    force = vehicle.mass * raw.specific_force * flu - thrust
+    good, (vm, sm, fm, Rm) = _bins(t, [v, speeds.sum(1), force, pose.R_bn], int((t[-1] - t[0]) / BIN))
+    vm, sm, fm, Rm = vm[good], sm[good], fm[good], Rm[good]
+    pred = model(vm, sm)
+    res = fm - pred
+    parts = []
+    for label, keep in (("horizontal", [1, 1, 0]), ("vertical", [0, 0, 1])):
+        dw = implied_wind_error(model, vm, sm, Rm, res * np.array(keep, dtype=float))
+        rho = [np.corrcoef(dw[1:, i], dw[:-1, i])[0, 1] for i in range(2)]
+        parts.append(f"{label} residual {np.std(res[:, 2 if label == 'vertical' else 0]):.4f} N → wind "
+                     f"{dw[:, 0].std():.3f} / {dw[:, 1].std():.3f} (lag-1 {rho[0]:.2f} / {rho[1]:.2f})")
+    scale = [np.polyfit(pred[:, i], fm[:, i], 1)[0] for i in range(2)]
+    bias = np.mean(raw.meas["accel"] - raw.specific_force, axis=0) * flu
+    return (f"{raw.name}: " + "; ".join(parts) + f"; drag scale alone {scale[0]:.4f} / {scale[1]:.4f}; "
+            f"accelerometer bias {bias[0]:+.4f} / {bias[1]:+.4f} m/s² (x / y)")
+
+
 # -------------------------------------------------------------------------------------------- WindUKF
 
 
@@ -360,6 +409,9 @@ def main(argv=None) -> int:
                    help="the estimator's default force-bias and vertical-force priors instead of the training fit's")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
                    help="an estimator setting passed to factorwind estimate (repeatable), after the priors")
+    p.add_argument("--diagnose", action="store_true",
+                   help="also print each test flight's model errors at its true airspeed (noise-free, from RotorPy's "
+                        "states): drag residuals and the wind error they imply, its drag scale, its accelerometer bias")
     args = p.parse_args(argv)
     try:
         import rotorpy  # noqa: F401
@@ -427,6 +479,10 @@ def main(argv=None) -> int:
                     scores[label] = metrics(t, wind, cov, f.t, truth, skip=SKIP)
             for label, m in scores.items():
                 print(_row(name, label, m), flush=True)
+        if args.diagnose:
+            print("\nmodel errors at the true airspeed (noise-free force, 0.1 s means; wind errors N / E m/s):")
+            for name in tests:
+                print("  " + diagnose(read_flight(workdir / f"{name}.mcap"), flights[name], cal, cal.apply(vehicle)))
         print("\ncommand: python scripts/bench_foreign.py " + " ".join(sys.argv[1:] if argv is None else argv))
         print(f"(seed {args.seed}, {args.rate:g} Hz, test flights {args.duration:g} s; first {SKIP:g} s of each "
               "left out; flights described in scripts/bench_foreign.py)")

@@ -124,3 +124,17 @@ def test_windukf_body_wind_is_turned_into_ned(monkeypatch):
     # the body-frame covariance turns with the attitude; its trace and eigenvalues stay
     np.testing.assert_allclose(np.trace(cov, axis1=1, axis2=2), 0.14)
     np.testing.assert_allclose(np.linalg.eigvalsh(cov), np.tile([0.01, 0.04, 0.09], (n, 1)), atol=1e-12)
+
+
+def test_implied_wind_error_of_a_force_residual_is_the_inverse_drag_slope_turned_to_ned():
+    D = np.diag([-1.2e-4, -1.2e-4, -2.3e-4])
+    model = lambda v, ss: ss[:, None] * v @ D.T  # noqa: E731
+    v = np.array([[3.0, 0.0, 0.0], [0.0, 2.0, 0.5]])
+    ss = np.array([1800.0, 1900.0])
+    yaw90 = Rotation.from_euler("z", 90, degrees=True).as_matrix()  # body x → NED east
+    R = np.stack([np.eye(3), yaw90])
+    r = np.array([[0.02, 0.0, 0.0], [0.02, 0.0, 0.0]])
+    dw = bench.implied_wind_error(model, v, ss, R, r)
+    # the model reads a force 0.02 N more along body x as an airspeed 0.02 / (1.2e-4 Σϖ) less, i.e. that much more wind
+    assert dw[0] == pytest.approx([0.02 / (1.2e-4 * 1800), 0.0, 0.0], abs=1e-9)
+    assert dw[1] == pytest.approx([0.0, 0.02 / (1.2e-4 * 1900), 0.0], abs=1e-9)
