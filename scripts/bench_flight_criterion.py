@@ -168,16 +168,20 @@ def run_mc_foreign(rng: np.random.Generator, workdir: Path, args) -> None:
               f"correlation, ρ₁ₛ: the lag-1 ρ of an AR(1) with the 1 s autocorrelation found\n")
         print("| flight | measured NEES h | measured cover N/E | ρ₁ / ρ₁ₛ | honest, AR(ρ₁): P(cover ok) | P(NEES ok) | "
               "P(meets) | honest, AR(ρ₁ₛ): P(meets) |\n|---|---|---|---|---|---|---|---|")
-        p_all = np.ones(2)
+        p_all, met, expected = np.ones(2), 0, np.zeros(2)
         for name, (e, P) in series.items():
             j = judge(e, P)
+            met += bool(j["ok"])
             rhos = [float(np.clip(np.mean(figures[name][k]), 0.0, 0.99)) for k in ("rho", "rho_lag")]
             r, r_lag = (pass_rate(rng, P, args.trials, c, rho) for rho in rhos)
             p_all *= [r["ok"], r_lag["ok"]]
-            print(f"| {name} | {float(j['nees']):.2f} | {'/'.join(f'{x:.2f}' for x in j['cover'])} | "
+            expected += [r["ok"], r_lag["ok"]]
+            print(f"| {name} | {float(j['nees']):.2f} | {'/'.join(f'{x:.3f}' for x in j['cover'])}"
+                  f"{'' if j['ok'] else ' ✗'} | "
                   f"{rhos[0]:.2f} / {rhos[1]:.2f} | {r['cover']:.2f} | {r['nees']:.2f} | {r['ok']:.2f} | "
                   f"{r_lag['ok']:.2f} |")
-        print(f"\nP(all {len(series)} flights meet), honest σ: {p_all[0]:.3f} with AR(ρ₁), {p_all[1]:.3f} with AR(ρ₁ₛ)")
+        print(f"\nmet now by {met} of {len(series)} flights; an honest σ: {expected[0]:.1f} / {expected[1]:.1f} "
+              f"flights on average, P(all {len(series)} meet) {p_all[0]:.3f} / {p_all[1]:.3f} (AR(ρ₁) / AR(ρ₁ₛ))")
 
 
 # ------------------------------------------------------------------------------------------ own simulator
