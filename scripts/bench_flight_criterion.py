@@ -152,11 +152,19 @@ def run_mc(args) -> None:
             r = pass_rate(rng, P, args.trials, c, rho)
             print(f"| {c:g} | {rho:g} | {r['cover']:.2f} | {r['over99']:.2f} | {r['nees']:.2f} | {r['ok']:.2f} | "
                   f"{r['ok'] ** args.flights:.3f} |")
+    pooled: dict[str, list[dict]] = {}
     for d in args.foreign:
-        run_mc_foreign(rng, Path(d), args)
+        for label, judged in run_mc_foreign(rng, Path(d), args).items():
+            pooled.setdefault(label, []).extend(judged)
+    for label, judged in pooled.items():
+        cover = np.mean([j["cover"] for j in judged], axis=0)
+        print(f"\npooled over the {len(judged)} flights, {label}: NEES h {np.mean([j['nees'] for j in judged]):.2f}, "
+              f"2σ cover N/E {cover[0]:.3f}/{cover[1]:.3f}; met on {sum(bool(j['ok']) for j in judged)}")
 
 
-def run_mc_foreign(rng: np.random.Generator, workdir: Path, args) -> None:
+def run_mc_foreign(rng: np.random.Generator, workdir: Path, args) -> dict[str, list[dict]]:
+    """Print the measured and the honest-σ tables of one bench_foreign.py folder; {method: [judge() per flight]}."""
+    out: dict[str, list[dict]] = {}
     for label, topic in (("online", "/wind/estimate"), ("smoothed", "/wind/smoothed")):
         series = foreign_series(workdir, topic)
         if not series:
@@ -172,6 +180,7 @@ def run_mc_foreign(rng: np.random.Generator, workdir: Path, args) -> None:
         for name, (e, P) in series.items():
             j = judge(e, P)
             met += bool(j["ok"])
+            out.setdefault(label, []).append(j)
             rhos = [float(np.clip(np.mean(figures[name][k]), 0.0, 0.99)) for k in ("rho", "rho_lag")]
             r, r_lag = (pass_rate(rng, P, args.trials, c, rho) for rho in rhos)
             p_all *= [r["ok"], r_lag["ok"]]
@@ -182,6 +191,7 @@ def run_mc_foreign(rng: np.random.Generator, workdir: Path, args) -> None:
                   f"{r_lag['ok']:.2f} |")
         print(f"\nmet now by {met} of {len(series)} flights; an honest σ: {expected[0]:.1f} / {expected[1]:.1f} "
               f"flights on average, P(all {len(series)} meet) {p_all[0]:.3f} / {p_all[1]:.3f} (AR(ρ₁) / AR(ρ₁ₛ))")
+    return out
 
 
 # ------------------------------------------------------------------------------------------ own simulator
