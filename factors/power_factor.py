@@ -204,8 +204,9 @@ def _whitened(block, wind, gain, operating, v_i):
 
 @njit(cache=True)
 def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
-               vrs_weight, huber_k, rotor, e, H, Hg):
-    """Measurement j of :func:`_whiten_kernel` (also the factor kernel's second half)."""
+               vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, root_w):
+    """Measurement j of :func:`_whiten_kernel` (also the factor kernel's second half); ``raw``, ``sig`` and
+    ``root_w`` receive g P − P_meas, σ and √weight, so that e = raw / sig · root_w."""
     sigma = sigma_fixed[j]
     if split:
         d = speed_meas[j] - g[j] * dp_dvh[j] * vh_speed[j]
@@ -215,6 +216,7 @@ def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_
     if huber_k > 0.0 and abs(ej) > huber_k:
         w *= huber_k / abs(ej)
     s = math.sqrt(w)
+    raw[j], sig[j], root_w[j] = g[j] * p[j] - p_meas[j], sigma, s
     e[j] = ej * s
     for i in range(3):
         H[j, i] = g[j] * J[j, i] / sigma * s
@@ -226,20 +228,27 @@ def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_
 def _whiten_kernel(p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
                    vrs_weight, huber_k, rotor, e, H, Hg):
     """Residual (g P − P_meas)/σ with per-rotor weights (operating state, Huber), in place."""
+    raw, sig, root_w = np.empty(len(p)), np.empty(len(p)), np.empty(len(p))
     for j in range(len(p)):
         _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
-                   vrs_weight, huber_k, rotor, e, H, Hg)
+                   vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, root_w)
 
 
 def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None = None, *,
-                 gain_key: int | None = None, n_rotors: int = 0, health: FactorHealth | None = None
-                 ) -> gtsam.CustomFactor:
+                 gain_key: int | None = None, n_rotors: int = 0, health: FactorHealth | None = None,
+                 anchored_error: bool = False) -> gtsam.CustomFactor:
     """A GTSAM factor on wind variable ``key`` (a 3-vector) for one block.
 
     With ``gain_key`` it also acts on an n_rotors-vector of power gains
     (see :func:`whitened_residual`); the block's ``rotor`` indices pick them.
     ``operating`` fixes the operating states (:func:`freeze_states`); the factor keeps its own warm
     start for the induced velocities.  A failed evaluation is zeroed and counted in ``health``.
+
+    ``anchored_error``: an error asked for without Jacobians weighs the residuals g P − P_meas with the σ
+    and the Huber weights of the factor's last linearisation (at that point it is the usual error, bit for
+    bit).  The linearisation treats those weights as constants (the effective variance, the per-rotor
+    reweighting), so its step lowers this error, not the one with the weights re-evaluated at the trial
+    point: the merit of a reweighted Gauss–Newton step's line search.  The linearisation is the same.
     """
     m = len(block)
     keys = [key] if gain_key is None else [key, gain_key]
@@ -247,6 +256,7 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
     # GTSAM asks for the error and then the linearisation at the same values (a Gauss–Newton step's line
     # search, then its next linearisation): the evaluation of the last values is kept for that
     last: list = [None, None]
+    anchor: list = [None]  # (σ, √weight) of the last linearisation, with anchored_error
 
     def error(this, values, jacobians):
         wind = values.atVector(key)
@@ -263,6 +273,10 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
             jacobians[0] = out[1]
             if gain_key is not None:
                 jacobians[1] = out[2]
+            if anchored_error and len(out) > 3:
+                anchor[0] = out[4], out[5]
+        elif anchored_error and anchor[0] is not None and len(out) > 3:
+            return out[3] / anchor[0][0] * anchor[0][1]
         return out[0]
 
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(m), keys, error)
@@ -293,22 +307,26 @@ class _FactorEvaluation:
         self.m = m
 
     def __call__(self, wind: np.ndarray, gain: np.ndarray | None):
-        """(e (m,), H (m,3), Hg (m,n) or None) at ``wind`` (3,) and ``gain`` (n,) or None, float64 arrays (as
-        ``Values.atVector`` gives them); None where the evaluation fails."""
+        """(e (m,), H (m,3), Hg (m,n) or None, g P − P_meas (m,) W, σ (m,) W, √weight (m,)) at ``wind`` (3,)
+        and ``gain`` (n,) or None, float64 arrays (as ``Values.atVector`` gives them); e = raw / σ · √weight;
+        None where the evaluation fails."""
         n = 0 if gain is None else len(gain)
         if n and (not self.has_rotor or self.rotor_max >= n):
             return None  # the power-gain vector is shorter than the block's rotor indices
         m = self.m
         e, H, Hg = np.empty(m), np.empty((m, 3)), np.zeros((m, n))
-        total = _factor_kernel(*self.args, wind, _NO_GAIN if gain is None else gain, n > 0, *self.tail, e, H, Hg)
+        raw, sig, root_w = np.empty(m), np.empty(m), np.empty(m)
+        total = _factor_kernel(*self.args, wind, _NO_GAIN if gain is None else gain, n > 0, *self.tail, e, H, Hg,
+                               raw, sig, root_w)
         if not math.isfinite(total):
             return None
-        return e, H, (Hg if gain is not None else None)
+        return e, H, (Hg if gain is not None else None), raw, sig, root_w
 
 
 @njit(cache=True)
 def _factor_kernel(W2R, motion, v_h, area, rho, v_i, horizontal, href, p_meas, sigma_fixed, sigma_rest, speed_meas,
-                   vh_speed, split, wind, gain, has_gain, rotor, active_in, frozen, vrs_weight, huber_k, e, H, Hg):
+                   vh_speed, split, wind, gain, has_gain, rotor, active_in, frozen, vrs_weight, huber_k, e, H, Hg,
+                   raw, sig, root_w):
     """:func:`evaluate_power` then :func:`_whiten_kernel`, per measurement; returns Σ e + Σ H (finite or not)."""
     m = len(v_h)
     w = np.empty(3)
@@ -326,7 +344,7 @@ def _factor_kernel(W2R, motion, v_h, area, rho, v_i, horizontal, href, p_meas, s
             g[j] = gain[rotor[j]]
         active[j] = active_in[j] if frozen else state[j] == NORMAL
         _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
-                   vrs_weight, huber_k, rotor, e, H, Hg)
+                   vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, root_w)
         total += e[j] + H[j, 0] + H[j, 1] + H[j, 2]
     return total
 

@@ -142,13 +142,14 @@ class GraphBuilder:
             return None
         return freeze_states(block, np.zeros(3) if reference_wind is None else reference_wind)
 
-    def power_factor(self, k: int, operating: OperatingPoint) -> gtsam.CustomFactor:
-        """The rotor-power factor of local state k at ``operating``."""
+    def power_factor(self, k: int, operating: OperatingPoint, *, anchored_error: bool = False) -> gtsam.CustomFactor:
+        """The rotor-power factor of local state k at ``operating`` (``anchored_error``: see
+        :func:`factors.power_factor.power_factor`)."""
         block = self.inputs.power[k]
         if self.chains.power_gain:
             return power_factor(self.key(k), block, operating, gain_key=POWER_GAIN.key(int(self.epoch[k])),
-                                n_rotors=self.n, health=self.health)
-        return power_factor(self.key(k), block, operating, health=self.health)
+                                n_rotors=self.n, health=self.health, anchored_error=anchored_error)
+        return power_factor(self.key(k), block, operating, health=self.health, anchored_error=anchored_error)
 
     def drag_factor(self, k: int) -> gtsam.NonlinearFactor | None:
         """The drag factor of local state k, or None where the interval has no drag data."""
@@ -192,10 +193,12 @@ class GraphBuilder:
         """The prior of the first wind state."""
         return wind_prior(WIND.key(0), np.zeros(3), np.full(3, self.cfg.wind.prior_sigma))
 
-    def state(self, k: int, reference_wind: np.ndarray | None = None) -> StateFactors:
+    def state(self, k: int, reference_wind: np.ndarray | None = None, *, anchored_error: bool = False
+              ) -> StateFactors:
         """What local state k brings: process/prior, calibration epoch, measurements.
 
-        ``reference_wind`` is where the power samples' operating states are judged.
+        ``reference_wind`` is where the power samples' operating states are judged; ``anchored_error`` is
+        passed to the power factor (:meth:`power_factor`).
         """
         factors = [self.prior()] if self.k0 + k == 0 else self.process_factors(k)
         keys = [self.key(k)]
@@ -207,7 +210,7 @@ class GraphBuilder:
         operating = self.operating_point(k, reference_wind)
         if operating is not None:
             power = len(factors)
-            factors.append(self.power_factor(k, operating))
+            factors.append(self.power_factor(k, operating, anchored_error=anchored_error))
         drag = self.drag_factor(k)
         if drag is not None:
             factors.append(drag)

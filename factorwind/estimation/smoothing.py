@@ -21,6 +21,7 @@ from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.measurements import build_inputs
 from factorwind.estimation.online import Progress, run_online
 from factorwind.estimation.symbols import CONTACT, POWER_GAIN, WIND, chain_of
+from factorwind.estimation.walk_curvature import WalkCurvature
 
 if TYPE_CHECKING:
     from factorwind.calibration.model import Calibration
@@ -44,21 +45,32 @@ class SmoothResult:
     contact: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
+# the walk factors' exact curvature (:mod:`.walk_curvature`) once the previous step was below this (m/s):
+# from the causal pass's start, the first step is the reweighted one (the safer far from the solution)
+NEWTON_FROM = 1.0
+
+
 def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, max_iterations: int, tol: float,
-                 progress: Progress | None = None) -> tuple[gtsam.Values, int]:
+                 progress: Progress | None = None, curvature: WalkCurvature | None = None,
+                 anchored: bool = False) -> tuple[gtsam.Values, int]:
     """Gauss–Newton with a halving line search; stops when the largest wind step is below ``tol`` (m/s).
 
     A step halved below 1e-3 is taken whatever its error; when it also ends the solve its error is not
     evaluated (a pass over the flight that would go unused: the callers replace every power factor after
-    this returns, so no factor's warm start misses it).  Returns the solution (gtsam.Values) and the
-    iterations taken.
+    this returns, so no factor's warm start misses it).  ``curvature``: the Huber walk factors' exact
+    curvature added to each linearisation (:mod:`.walk_curvature`).  ``anchored``: the graph's errors
+    depend on its last linearisation (the power factors' ``anchored_error``), so the error at the current
+    values is taken again after each (the factors' cached evaluation: no pass over the kernels).
+    Returns the solution (gtsam.Values) and the iterations taken.
     """
     error = graph.error(values)
-    iterations = 0
+    iterations, last_step = 0, np.inf
     while iterations < max_iterations:
         iterations += 1
-        delta = graph.linearize(values).optimize()
-        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(0, K, max(1, K // 200)))
+        delta = _step(graph, values, K, curvature if last_step < NEWTON_FROM else None)
+        if anchored:
+            error = graph.error(values)
+        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(K))
         step = 1.0
         while True:
             trial = values.retract(delta if step == 1.0 else delta.scale(step))
@@ -68,12 +80,35 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int
             if trial_error <= error * (1 + 1e-12) or step < 1e-3:
                 break
             step *= 0.5
-        values, error = trial, trial_error
+        values, error, last_step = trial, trial_error, step * max_step
         if progress is not None:
             progress.update(1)
         if step * max_step < tol:
             break
     return values, iterations
+
+
+def _step(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int,
+          curvature: WalkCurvature | None) -> gtsam.VectorValues:
+    """The Gauss–Newton step at ``values``, with the walk factors' exact curvature when given; the reweighted
+    step where that system cannot be solved (it is the fallback, never the answer's definition)."""
+    linear = graph.linearize(values)
+    if curvature is None or not len(curvature):
+        return linear.optimize()
+    extra = curvature.corrections(np.array([values.atVector(WIND.key(k)) for k in range(K)]))
+    if not extra:
+        return linear.optimize()
+    completed = gtsam.GaussianFactorGraph()
+    completed.push_back(linear)
+    for f in extra:
+        completed.push_back(f)
+    try:
+        delta = completed.optimize()
+    except RuntimeError:  # an indefinite system: GTSAM's Cholesky refuses it
+        return linear.optimize()
+    if not np.isfinite(delta.vector()).all():
+        return linear.optimize()
+    return delta
 
 
 class _FlightGraph:
@@ -86,12 +121,15 @@ class _FlightGraph:
         self.values = gtsam.Values()
         self.power_slots: dict[int, int] = {}  # state → factor index
         self.operating: list[OperatingPoint | None] = [None] * K
+        self.curvature = WalkCurvature()
         for k in range(K):
-            state = builder.state(k, None if start is None else start[k])
+            state = builder.state(k, None if start is None else start[k], anchored_error=True)
             for i, f in enumerate(state.factors):
                 if i == state.power:
                     self.power_slots[k] = self.graph.size()
                     self.operating[k] = state.operating
+                elif k:
+                    self.curvature.add(f, k - 1, k)
                 self.graph.add(f)
             for key in state.keys:
                 value = None if held is None else held.get(key)
@@ -114,7 +152,7 @@ class _FlightGraph:
             if old.horizontal_ref is not None:
                 moved = max(moved, float(np.max(np.abs(new.horizontal_ref - old.horizontal_ref))))
             self.operating[k] = new
-            factor = self.builder.power_factor(k, new)
+            factor = self.builder.power_factor(k, new, anchored_error=True)
             for g in graphs:
                 g.replace(slot, factor)
         return changed, moved
@@ -144,7 +182,8 @@ def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict |
     graphs = [graph] if solve_graph is graph else [graph, solve_graph]
     iterations = 0
     for _ in range(solver.max_rounds):
-        values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress)
+        values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress,
+                                 flight.curvature, anchored=True)
         iterations += n
         changed, moved = flight.refreeze(values, graphs)
         if changed == 0 and moved < 0.01:
