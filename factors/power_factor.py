@@ -234,9 +234,21 @@ def _whiten_kernel(p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh
                    vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, root_w)
 
 
+class AnchoredMerit:
+    """Shared by the factors built with ``anchored_error``: the sum, over the error evaluations since the last
+    :meth:`reset`, of (usual error − anchored error), so that one pass gives both (W², whitened: 1)."""
+
+    def __init__(self) -> None:
+        self.difference = 0.0
+
+    def reset(self) -> None:
+        """Start a new pass."""
+        self.difference = 0.0
+
+
 def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None = None, *,
                  gain_key: int | None = None, n_rotors: int = 0, health: FactorHealth | None = None,
-                 anchored_error: bool = False) -> gtsam.CustomFactor:
+                 anchored_error: AnchoredMerit | None = None) -> gtsam.CustomFactor:
     """A GTSAM factor on wind variable ``key`` (a 3-vector) for one block.
 
     With ``gain_key`` it also acts on an n_rotors-vector of power gains
@@ -249,6 +261,7 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
     bit).  The linearisation treats those weights as constants (the effective variance, the per-rotor
     reweighting), so its step lowers this error, not the one with the weights re-evaluated at the trial
     point: the merit of a reweighted Gauss–Newton step's line search.  The linearisation is the same.
+    Each such evaluation adds (usual − anchored) error to ``anchored_error.difference``.
     """
     m = len(block)
     keys = [key] if gain_key is None else [key, gain_key]
@@ -273,10 +286,12 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
             jacobians[0] = out[1]
             if gain_key is not None:
                 jacobians[1] = out[2]
-            if anchored_error and len(out) > 3:
+            if anchored_error is not None and len(out) > 3:
                 anchor[0] = out[4], out[5]
-        elif anchored_error and anchor[0] is not None and len(out) > 3:
-            return out[3] / anchor[0][0] * anchor[0][1]
+        elif anchored_error is not None and anchor[0] is not None and len(out) > 3:
+            e = out[3] / anchor[0][0] * anchor[0][1]
+            anchored_error.difference += 0.5 * (float(out[0] @ out[0]) - float(e @ e))
+            return e
         return out[0]
 
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(m), keys, error)

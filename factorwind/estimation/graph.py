@@ -19,7 +19,7 @@ import numpy as np
 
 from factors import calibration_process as cp
 from factors.contact import contact_prior, contact_walk
-from factors.power_factor import FactorHealth, OperatingPoint, freeze_states, power_factor
+from factors.power_factor import AnchoredMerit, FactorHealth, OperatingPoint, freeze_states, power_factor
 from factors.wind_process import gauss_markov_factor, random_walk_factor, robust_random_walk_factors, wind_prior
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.drag_models import DRAG_MODELS, DragKeys
@@ -142,7 +142,8 @@ class GraphBuilder:
             return None
         return freeze_states(block, np.zeros(3) if reference_wind is None else reference_wind)
 
-    def power_factor(self, k: int, operating: OperatingPoint, *, anchored_error: bool = False) -> gtsam.CustomFactor:
+    def power_factor(self, k: int, operating: OperatingPoint, *,
+                     anchored_error: AnchoredMerit | None = None) -> gtsam.CustomFactor:
         """The rotor-power factor of local state k at ``operating`` (``anchored_error``: see
         :func:`factors.power_factor.power_factor`)."""
         block = self.inputs.power[k]
@@ -193,8 +194,8 @@ class GraphBuilder:
         """The prior of the first wind state."""
         return wind_prior(WIND.key(0), np.zeros(3), np.full(3, self.cfg.wind.prior_sigma))
 
-    def state(self, k: int, reference_wind: np.ndarray | None = None, *, anchored_error: bool = False
-              ) -> StateFactors:
+    def state(self, k: int, reference_wind: np.ndarray | None = None, *,
+              anchored_error: AnchoredMerit | None = None) -> StateFactors:
         """What local state k brings: process/prior, calibration epoch, measurements.
 
         ``reference_wind`` is where the power samples' operating states are judged; ``anchored_error`` is

@@ -9,13 +9,14 @@ start and again at each solution until they no longer change.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import gtsam
 import numpy as np
 
-from factors.power_factor import OperatingPoint
+from factors.power_factor import AnchoredMerit, OperatingPoint
 from factorwind.estimation.calibration_report import CalibrationState, calibration_states
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.measurements import build_inputs
@@ -52,35 +53,43 @@ NEWTON_FROM = 1.0
 
 def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, max_iterations: int, tol: float,
                  progress: Progress | None = None, curvature: WalkCurvature | None = None,
-                 anchored: bool = False) -> tuple[gtsam.Values, int]:
+                 merit: AnchoredMerit | None = None) -> tuple[gtsam.Values, int]:
     """Gauss–Newton with a halving line search; stops when the largest wind step is below ``tol`` (m/s).
 
     A step halved below 1e-3 is taken whatever its error; when it also ends the solve its error is not
     evaluated (a pass over the flight that would go unused: the callers replace every power factor after
     this returns, so no factor's warm start misses it).  ``curvature``: the Huber walk factors' exact
-    curvature added to each linearisation (:mod:`.walk_curvature`).  ``anchored``: the graph's errors
-    depend on its last linearisation (the power factors' ``anchored_error``), so the error at the current
-    values is taken again after each (the factors' cached evaluation: no pass over the kernels).
+    curvature added to each linearisation (:mod:`.walk_curvature`).  ``merit``: the power factors' errors
+    are anchored at their last linearisation (``anchored_error``); a step is taken on that merit, and the
+    next step's starts from the usual error at the point taken, which ``merit`` gathers in the same pass.
     Returns the solution (gtsam.Values) and the iterations taken.
     """
     error = graph.error(values)
-    iterations, last_step = 0, np.inf
+    iterations, last_step, radius = 0, np.inf, np.inf
     while iterations < max_iterations:
         iterations += 1
         delta = _step(graph, values, K, curvature if last_step < NEWTON_FROM else None)
-        if anchored:
-            error = graph.error(values)
         max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(K))
-        step = 1.0
+        # after a step the line search had to halve, at most twice that step (m/s): where the walk's loss is
+        # linear on both sides of an interval with little data, Newton's step runs far past the next threshold,
+        # and halving it from 1 again costs passes
+        step = 1.0 if max_step <= radius else 0.5 ** math.ceil(math.log2(max_step / radius))
+        first = step
         while True:
             trial = values.retract(delta if step == 1.0 else delta.scale(step))
             if step < 1e-3 and step * max_step < tol:
                 break  # taken whatever its error, and the last step: its error would go unused
+            if merit is not None:
+                merit.reset()
             trial_error = graph.error(trial)
             if trial_error <= error * (1 + 1e-12) or step < 1e-3:
                 break
             step *= 0.5
+        if merit is not None:  # the usual error at the point taken: the next linearisation's anchored error there
+            trial_error += merit.difference
         values, error, last_step = trial, trial_error, step * max_step
+        if step < first:
+            radius = 2.0 * last_step
         if progress is not None:
             progress.update(1)
         if step * max_step < tol:
@@ -121,9 +130,9 @@ class _FlightGraph:
         self.values = gtsam.Values()
         self.power_slots: dict[int, int] = {}  # state → factor index
         self.operating: list[OperatingPoint | None] = [None] * K
-        self.curvature = WalkCurvature()
+        self.curvature, self.merit = WalkCurvature(), AnchoredMerit()
         for k in range(K):
-            state = builder.state(k, None if start is None else start[k], anchored_error=True)
+            state = builder.state(k, None if start is None else start[k], anchored_error=self.merit)
             for i, f in enumerate(state.factors):
                 if i == state.power:
                     self.power_slots[k] = self.graph.size()
@@ -152,7 +161,7 @@ class _FlightGraph:
             if old.horizontal_ref is not None:
                 moved = max(moved, float(np.max(np.abs(new.horizontal_ref - old.horizontal_ref))))
             self.operating[k] = new
-            factor = self.builder.power_factor(k, new, anchored_error=True)
+            factor = self.builder.power_factor(k, new, anchored_error=self.merit)
             for g in graphs:
                 g.replace(slot, factor)
         return changed, moved
@@ -183,7 +192,7 @@ def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict |
     iterations = 0
     for _ in range(solver.max_rounds):
         values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress,
-                                 flight.curvature, anchored=True)
+                                 flight.curvature, flight.merit)
         iterations += n
         changed, moved = flight.refreeze(values, graphs)
         if changed == 0 and moved < 0.01:

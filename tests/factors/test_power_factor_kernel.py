@@ -8,7 +8,7 @@ import pytest
 from gtsam.symbol_shorthand import W
 from test_factors_gtsam import _block
 
-from factors.power_factor import FactorHealth, _FactorEvaluation, _whitened, freeze_states, power_factor
+from factors.power_factor import AnchoredMerit, FactorHealth, _FactorEvaluation, _whitened, freeze_states, power_factor
 
 
 def _variants():
@@ -57,3 +57,66 @@ def test_a_short_gain_vector_or_a_non_finite_wind_is_a_counted_failure():
     assert np.all(f.unwhitenedError(values) == 0.0) and health.failures == 2
     values.update(W(0), np.array([1.0, 0.0, 0.0]))
     assert np.any(f.unwhitenedError(values) != 0.0) and health.failures == 2
+
+
+def _merit(block, operating, wind, anchor_wind):
+    """½ Σ ((P − P_meas) / σ₀ · √w₀)²: the residuals at ``wind``, σ (its split) and the weights (operating
+    state, Huber) at ``anchor_wind``, written out from the model's definition."""
+    from factors.power_factor import evaluate_power
+
+    def parts(w):
+        ev = evaluate_power(block, w, horizontal_ref=operating.horizontal_ref, v_i=operating.v_i)
+        raw = ev.p - block.p_meas
+        sigma = np.sqrt(block.sigma_rest**2 + (block.speed_meas - ev.dp_dvh * block.vh_speed) ** 2)
+        weight = np.where(operating.active, 1.0, block.vrs_weight)
+        e = raw / sigma
+        weight = weight * np.where(np.abs(e) > block.huber_k, block.huber_k / np.abs(e), 1.0)
+        return raw, sigma, weight
+
+    raw, _, _ = parts(wind)
+    _, sigma0, weight0 = parts(anchor_wind)
+    return 0.5 * np.sum((raw / sigma0) ** 2 * weight0)
+
+
+def test_the_anchored_error_weighs_with_the_last_linearisations_sigma_and_huber_weights():
+    block = _variants()[1]  # Huber acting, σ split, a down-weighted state
+    w0, w1 = np.array([3.0, -1.5, 0.8]), np.array([2.0, 1.0, -2.0])
+    operating = freeze_states(block, w0)
+    plain = power_factor(W(0), block, operating)
+    merit = AnchoredMerit()
+    anchored = power_factor(W(0), block, operating, anchored_error=merit)
+    v0, v1 = gtsam.Values(), gtsam.Values()
+    v0.insert(W(0), w0)
+    v1.insert(W(0), w1)
+    assert anchored.error(v1) == plain.error(v1)  # before any linearisation: the usual error
+    lin_a, lin_p = anchored.linearize(v0), plain.linearize(v0)
+    np.testing.assert_array_equal(lin_a.jacobian()[0], lin_p.jacobian()[0])  # the same linearisation
+    np.testing.assert_array_equal(lin_a.jacobian()[1], lin_p.jacobian()[1])
+    assert anchored.error(v0) == plain.error(v0)  # at the linearisation point, bit for bit
+    expected = _merit(block, operating, w1, w0)
+    merit.reset()
+    assert anchored.error(v1) == pytest.approx(expected, rel=1e-12)
+    assert merit.difference == pytest.approx(plain.error(v1) - expected, rel=1e-9)  # both from one evaluation
+    assert abs(plain.error(v1) - expected) > 1e-3 * expected  # the weights at w1 differ
+    anchored.linearize(v1)  # a new linearisation moves the anchor
+    assert anchored.error(v1) == plain.error(v1)
+    assert anchored.error(v0) == pytest.approx(_merit(block, operating, w0, w1), rel=1e-12)
+
+
+def test_the_reweighted_step_lowers_the_anchored_error():
+    """Near the solution the Gauss–Newton step of the reweighted (constant-weight) linearisation is a descent
+    direction of the anchored error: its directional derivative is −‖b‖² < 0."""
+    block = _variants()[1]
+    w0 = np.array([3.0, -1.5, 0.8])
+    anchored = power_factor(W(0), block, freeze_states(block, w0), anchored_error=AnchoredMerit())
+    graph = gtsam.NonlinearFactorGraph()
+    graph.add(anchored)
+    graph.add(gtsam.PriorFactorVector(W(0), w0, gtsam.noiseModel.Isotropic.Sigma(3, 5.0)))
+    values = gtsam.Values()
+    values.insert(W(0), w0)
+    delta = graph.linearize(values).optimize().at(W(0))
+    e0 = graph.error(values)
+    for t in (1e-3, 1e-4):
+        moved = gtsam.Values()
+        moved.insert(W(0), w0 + t * delta)
+        assert graph.error(moved) < e0
