@@ -204,9 +204,9 @@ def _whitened(block, wind, gain, operating, v_i):
 
 @njit(cache=True)
 def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
-               vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, root_w):
+               vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, op_w):
     """Measurement j of :func:`_whiten_kernel` (also the factor kernel's second half); ``raw``, ``sig`` and
-    ``root_w`` receive g P − P_meas, σ and √weight, so that e = raw / sig · root_w."""
+    ``op_w`` receive g P − P_meas, σ and the operating state's weight (before the Huber weight)."""
     sigma = sigma_fixed[j]
     if split:
         d = speed_meas[j] - g[j] * dp_dvh[j] * vh_speed[j]
@@ -216,7 +216,7 @@ def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_
     if huber_k > 0.0 and abs(ej) > huber_k:
         w *= huber_k / abs(ej)
     s = math.sqrt(w)
-    raw[j], sig[j], root_w[j] = g[j] * p[j] - p_meas[j], sigma, s
+    raw[j], sig[j], op_w[j] = g[j] * p[j] - p_meas[j], sigma, 1.0 if active[j] else vrs_weight
     e[j] = ej * s
     for i in range(3):
         H[j, i] = g[j] * J[j, i] / sigma * s
@@ -228,22 +228,51 @@ def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_
 def _whiten_kernel(p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
                    vrs_weight, huber_k, rotor, e, H, Hg):
     """Residual (g P − P_meas)/σ with per-rotor weights (operating state, Huber), in place."""
-    raw, sig, root_w = np.empty(len(p)), np.empty(len(p)), np.empty(len(p))
+    raw, sig, op_w = np.empty(len(p)), np.empty(len(p)), np.empty(len(p))
     for j in range(len(p)):
         _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
-                   vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, root_w)
+                   vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, op_w)
+
+
+NEWTON_KEPT = 1e-3  # share of the reweighted curvature a Newton correction keeps (see AnchoredMerit)
 
 
 class AnchoredMerit:
-    """Shared by the factors built with ``anchored_error``: the sum, over the error evaluations since the last
-    :meth:`reset`, of (usual error − anchored error), so that one pass gives both (W², whitened: 1)."""
+    """What the smoother's Gauss–Newton loop shares with the factors built with ``anchored_error``.
+
+    ``difference``: the sum, over the error evaluations since :meth:`reset`, of (merit anchored at the point
+    itself − merit anchored at the last linearisation), so that one pass gives both (whitened, 1).
+    ``corrections``: per factor linearised since :meth:`reset_corrections`, (keys, G) with G the curvature
+    the per-rotor Huber reweighting adds where a residual is beyond the threshold, times −(1 − NEWTON_KEPT):
+    added to the linearisation (zero gradient) it makes the step Newton's for the Huber loss, whose
+    curvature there is none.
+    """
 
     def __init__(self) -> None:
         self.difference = 0.0
+        self.corrections: list[tuple[list[int], np.ndarray]] = []
 
     def reset(self) -> None:
-        """Start a new pass."""
+        """Start a new error pass."""
         self.difference = 0.0
+
+    def reset_corrections(self) -> None:
+        """Start a new linearisation."""
+        self.corrections = []
+
+
+@njit(cache=True)
+def _merit_residual(raw, sig, op_w, huber_k, out):
+    """√w_op ψ(raw / σ) in place, ψ(e) = sign(e) √(2ρ(e)) with ρ the Huber loss at ``huber_k`` (none if
+    ≤ 0); returns ½ Σ out²."""
+    total = 0.0
+    for j in range(len(raw)):
+        e = raw[j] / sig[j]
+        if huber_k > 0.0 and abs(e) > huber_k:
+            e = math.copysign(math.sqrt(2.0 * huber_k * abs(e) - huber_k * huber_k), e)
+        out[j] = e * math.sqrt(op_w[j])
+        total += out[j] * out[j]
+    return 0.5 * total
 
 
 def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None = None, *,
@@ -256,12 +285,12 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
     ``operating`` fixes the operating states (:func:`freeze_states`); the factor keeps its own warm
     start for the induced velocities.  A failed evaluation is zeroed and counted in ``health``.
 
-    ``anchored_error``: an error asked for without Jacobians weighs the residuals g P − P_meas with the σ
-    and the Huber weights of the factor's last linearisation (at that point it is the usual error, bit for
-    bit).  The linearisation treats those weights as constants (the effective variance, the per-rotor
-    reweighting), so its step lowers this error, not the one with the weights re-evaluated at the trial
-    point: the merit of a reweighted Gauss–Newton step's line search.  The linearisation is the same.
-    Each such evaluation adds (usual − anchored) error to ``anchored_error.difference``.
+    ``anchored_error``: an error asked for without Jacobians is the merit of the smoother's steps: the
+    Huber loss of (g P − P_meas) / σ per rotor (weighted by the operating state), with σ (its split, which
+    depends on the wind and the gain) taken at the factor's last linearisation.  The linearisation holds σ
+    constant (the effective variance), so its step lowers this merit, not the error with σ re-evaluated at
+    the trial point; the per-rotor Huber weights are the loss's own (``AnchoredMerit.corrections`` give its
+    curvature).  The linearisation is the same as without.
     """
     m = len(block)
     keys = [key] if gain_key is None else [key, gain_key]
@@ -269,7 +298,8 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
     # GTSAM asks for the error and then the linearisation at the same values (a Gauss–Newton step's line
     # search, then its next linearisation): the evaluation of the last values is kept for that
     last: list = [None, None]
-    anchor: list = [None]  # (σ, √weight) of the last linearisation, with anchored_error
+    anchor: list = [None]  # σ of the last linearisation, with anchored_error
+    huber = -1.0 if block.huber_k is None else float(block.huber_k)
 
     def error(this, values, jacobians):
         wind = values.atVector(key)
@@ -287,14 +317,29 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
             if gain_key is not None:
                 jacobians[1] = out[2]
             if anchored_error is not None and len(out) > 3:
-                anchor[0] = out[4], out[5]
-        elif anchored_error is not None and anchor[0] is not None and len(out) > 3:
-            e = out[3] / anchor[0][0] * anchor[0][1]
-            anchored_error.difference += 0.5 * (float(out[0] @ out[0]) - float(e @ e))
+                anchor[0] = out[4]
+                _huber_correction(anchored_error, keys, out, huber)
+        elif anchored_error is not None and len(out) > 3:
+            e = np.empty(m)
+            anchored = _merit_residual(out[3], out[4] if anchor[0] is None else anchor[0], out[5], huber, e)
+            if anchor[0] is not None:
+                anchored_error.difference += _merit_residual(out[3], out[4], out[5], huber, np.empty(m)) - anchored
             return e
         return out[0]
 
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(m), keys, error)
+
+
+def _huber_correction(merit: AnchoredMerit, keys: list[int], out: tuple, huber: float) -> None:
+    """Record −(1 − NEWTON_KEPT) RᵀR, R the whitened Jacobian rows ([H | Hg]) of the residuals beyond the
+    Huber threshold in the evaluation ``out``, in ``merit.corrections``."""
+    if huber <= 0.0:
+        return
+    beyond = np.abs(out[3]) > huber * out[4]
+    if not beyond.any():
+        return
+    rows = out[1][beyond] if out[2] is None else np.hstack([out[1][beyond], out[2][beyond]])
+    merit.corrections.append((keys, -(1.0 - NEWTON_KEPT) * (rows.T @ rows)))
 
 
 _NO_GAIN = np.ones(0)
@@ -322,26 +367,26 @@ class _FactorEvaluation:
         self.m = m
 
     def __call__(self, wind: np.ndarray, gain: np.ndarray | None):
-        """(e (m,), H (m,3), Hg (m,n) or None, g P − P_meas (m,) W, σ (m,) W, √weight (m,)) at ``wind`` (3,)
-        and ``gain`` (n,) or None, float64 arrays (as ``Values.atVector`` gives them); e = raw / σ · √weight;
-        None where the evaluation fails."""
+        """(e (m,), H (m,3), Hg (m,n) or None, g P − P_meas (m,) W, σ (m,) W, operating weight (m,)) at
+        ``wind`` (3,) and ``gain`` (n,) or None, float64 arrays (as ``Values.atVector`` gives them); None where
+        the evaluation fails."""
         n = 0 if gain is None else len(gain)
         if n and (not self.has_rotor or self.rotor_max >= n):
             return None  # the power-gain vector is shorter than the block's rotor indices
         m = self.m
         e, H, Hg = np.empty(m), np.empty((m, 3)), np.zeros((m, n))
-        raw, sig, root_w = np.empty(m), np.empty(m), np.empty(m)
+        raw, sig, op_w = np.empty(m), np.empty(m), np.empty(m)
         total = _factor_kernel(*self.args, wind, _NO_GAIN if gain is None else gain, n > 0, *self.tail, e, H, Hg,
-                               raw, sig, root_w)
+                               raw, sig, op_w)
         if not math.isfinite(total):
             return None
-        return e, H, (Hg if gain is not None else None), raw, sig, root_w
+        return e, H, (Hg if gain is not None else None), raw, sig, op_w
 
 
 @njit(cache=True)
 def _factor_kernel(W2R, motion, v_h, area, rho, v_i, horizontal, href, p_meas, sigma_fixed, sigma_rest, speed_meas,
                    vh_speed, split, wind, gain, has_gain, rotor, active_in, frozen, vrs_weight, huber_k, e, H, Hg,
-                   raw, sig, root_w):
+                   raw, sig, op_w):
     """:func:`evaluate_power` then :func:`_whiten_kernel`, per measurement; returns Σ e + Σ H (finite or not)."""
     m = len(v_h)
     w = np.empty(3)
@@ -359,7 +404,7 @@ def _factor_kernel(W2R, motion, v_h, area, rho, v_i, horizontal, href, p_meas, s
             g[j] = gain[rotor[j]]
         active[j] = active_in[j] if frozen else state[j] == NORMAL
         _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
-                   vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, root_w)
+                   vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, op_w)
         total += e[j] + H[j, 0] + H[j, 1] + H[j, 2]
     return total
 

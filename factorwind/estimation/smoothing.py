@@ -68,7 +68,7 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int
     iterations, last_step, radius = 0, np.inf, np.inf
     while iterations < max_iterations:
         iterations += 1
-        delta = _step(graph, values, K, curvature if last_step < NEWTON_FROM else None)
+        delta = _step(graph, values, K, curvature, merit, newton=last_step < NEWTON_FROM)
         max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(K))
         # after a step the line search had to halve, at most twice that step (m/s): where the walk's loss is
         # linear on both sides of an interval with little data, Newton's step runs far past the next threshold,
@@ -97,14 +97,20 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int
     return values, iterations
 
 
-def _step(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int,
-          curvature: WalkCurvature | None) -> gtsam.VectorValues:
-    """The Gauss–Newton step at ``values``, with the walk factors' exact curvature when given; the reweighted
-    step where that system cannot be solved (it is the fallback, never the answer's definition)."""
+def _step(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, curvature: WalkCurvature | None,
+          merit: AnchoredMerit | None, newton: bool) -> gtsam.VectorValues:
+    """The Gauss–Newton step at ``values``; with ``newton``, Newton's for the Huber losses: the walk factors'
+    (``curvature``) and the power factors' per-rotor ones (``merit.corrections``) curvature completed.  The
+    reweighted step where that system cannot be solved (the fallback, never the answer's definition)."""
+    if merit is not None:
+        merit.reset_corrections()
     linear = graph.linearize(values)
-    if curvature is None or not len(curvature):
+    if not newton:
         return linear.optimize()
-    extra = curvature.corrections(np.array([values.atVector(WIND.key(k)) for k in range(K)]))
+    extra = [] if curvature is None else curvature.corrections(np.array([values.atVector(WIND.key(k))
+                                                                          for k in range(K)]))
+    if merit is not None:
+        extra += [_hessian_factor(keys, G) for keys, G in merit.corrections]
     if not extra:
         return linear.optimize()
     completed = gtsam.GaussianFactorGraph()
@@ -118,6 +124,14 @@ def _step(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int,
     if not np.isfinite(delta.vector()).all():
         return linear.optimize()
     return delta
+
+
+def _hessian_factor(keys: list[int], G: np.ndarray) -> gtsam.HessianFactor:
+    """A zero-gradient Hessian factor of curvature ``G`` on a 3-vector and, with two keys, the rest."""
+    if len(keys) == 1:
+        return gtsam.HessianFactor(keys[0], G, np.zeros(len(G)), 0.0)
+    n = len(G) - 3
+    return gtsam.HessianFactor(keys[0], keys[1], G[:3, :3], G[:3, 3:], np.zeros(3), G[3:, 3:], np.zeros(n), 0.0)
 
 
 class _FlightGraph:

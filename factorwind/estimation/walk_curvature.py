@@ -23,9 +23,10 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 
+from factors.power_factor import NEWTON_KEPT
 from factorwind.estimation.symbols import WIND
 
-BETA = 1e-3  # share of the reweighted curvature kept along u (0: Newton for the Huber loss)
+BETA = NEWTON_KEPT  # share of the reweighted curvature kept along u (0: Newton for the Huber loss)
 _LARGE = 1e6
 
 

@@ -60,25 +60,23 @@ def test_a_short_gain_vector_or_a_non_finite_wind_is_a_counted_failure():
 
 
 def _merit(block, operating, wind, anchor_wind):
-    """½ Σ ((P − P_meas) / σ₀ · √w₀)²: the residuals at ``wind``, σ (its split) and the weights (operating
-    state, Huber) at ``anchor_wind``, written out from the model's definition."""
+    """Σ w_op ρ((P − P_meas) / σ₀): the Huber loss of the residuals at ``wind`` with σ (its split) at
+    ``anchor_wind``, written out from the model's definition."""
     from factors.power_factor import evaluate_power
 
     def parts(w):
         ev = evaluate_power(block, w, horizontal_ref=operating.horizontal_ref, v_i=operating.v_i)
-        raw = ev.p - block.p_meas
         sigma = np.sqrt(block.sigma_rest**2 + (block.speed_meas - ev.dp_dvh * block.vh_speed) ** 2)
-        weight = np.where(operating.active, 1.0, block.vrs_weight)
-        e = raw / sigma
-        weight = weight * np.where(np.abs(e) > block.huber_k, block.huber_k / np.abs(e), 1.0)
-        return raw, sigma, weight
+        return ev.p - block.p_meas, sigma
 
-    raw, _, _ = parts(wind)
-    _, sigma0, weight0 = parts(anchor_wind)
-    return 0.5 * np.sum((raw / sigma0) ** 2 * weight0)
+    raw, _ = parts(wind)
+    _, sigma0 = parts(anchor_wind)
+    e, k = np.abs(raw / sigma0), block.huber_k
+    rho = np.where(e > k, k * e - 0.5 * k * k, 0.5 * e * e)
+    return float(np.sum(np.where(operating.active, 1.0, block.vrs_weight) * rho))
 
 
-def test_the_anchored_error_weighs_with_the_last_linearisations_sigma_and_huber_weights():
+def test_the_anchored_error_is_the_huber_loss_with_the_last_linearisations_sigma():
     block = _variants()[1]  # Huber acting, σ split, a down-weighted state
     w0, w1 = np.array([3.0, -1.5, 0.8]), np.array([2.0, 1.0, -2.0])
     operating = freeze_states(block, w0)
@@ -88,19 +86,44 @@ def test_the_anchored_error_weighs_with_the_last_linearisations_sigma_and_huber_
     v0, v1 = gtsam.Values(), gtsam.Values()
     v0.insert(W(0), w0)
     v1.insert(W(0), w1)
-    assert anchored.error(v1) == plain.error(v1)  # before any linearisation: the usual error
+    assert anchored.error(v1) == pytest.approx(_merit(block, operating, w1, w1), rel=1e-12)  # no linearisation yet
+    plain.error(v1)  # the same evaluations in both (each factor keeps its own warm start)
     lin_a, lin_p = anchored.linearize(v0), plain.linearize(v0)
     np.testing.assert_array_equal(lin_a.jacobian()[0], lin_p.jacobian()[0])  # the same linearisation
     np.testing.assert_array_equal(lin_a.jacobian()[1], lin_p.jacobian()[1])
-    assert anchored.error(v0) == plain.error(v0)  # at the linearisation point, bit for bit
-    expected = _merit(block, operating, w1, w0)
+    assert anchored.error(v0) == pytest.approx(_merit(block, operating, w0, w0), rel=1e-12)
     merit.reset()
+    expected = _merit(block, operating, w1, w0)
     assert anchored.error(v1) == pytest.approx(expected, rel=1e-12)
-    assert merit.difference == pytest.approx(plain.error(v1) - expected, rel=1e-9)  # both from one evaluation
-    assert abs(plain.error(v1) - expected) > 1e-3 * expected  # the weights at w1 differ
+    assert abs(_merit(block, operating, w1, w1) - expected) > 1e-3 * expected  # σ at w1 differs
+    # the same pass gives the merit anchored at w1 itself, the next linearisation's
+    assert merit.difference == pytest.approx(_merit(block, operating, w1, w1) - expected, rel=1e-9)
     anchored.linearize(v1)  # a new linearisation moves the anchor
-    assert anchored.error(v1) == plain.error(v1)
     assert anchored.error(v0) == pytest.approx(_merit(block, operating, w0, w1), rel=1e-12)
+
+
+def test_the_huber_correction_removes_the_reweighted_curvature_beyond_the_threshold():
+    """Beyond the threshold the Huber loss is linear in the residual: Gauss–Newton's curvature of the merit
+    (finite differences of its gradient, σ held) is the reweighted one without those rows."""
+    from factors.power_factor import NEWTON_KEPT
+
+    block = _variants()[1]
+    w0 = np.array([3.0, -1.5, 0.8])
+    operating = freeze_states(block, w0)
+    merit = AnchoredMerit()
+    f = power_factor(W(0), block, operating, anchored_error=merit)
+    v0 = gtsam.Values()
+    v0.insert(W(0), w0)
+    lin = f.linearize(v0)
+    H, b = lin.jacobian()
+    assert len(merit.corrections) == 1
+    keys, G = merit.corrections[0]
+    assert keys == [W(0)]
+    e = np.abs(_FactorEvaluation(block, operating)(w0, None)[3]) / _FactorEvaluation(block, operating)(w0, None)[4]
+    beyond = e > block.huber_k
+    assert 0 < beyond.sum() < len(block)
+    np.testing.assert_allclose(H.T @ H + G, H[~beyond].T @ H[~beyond] + NEWTON_KEPT * H[beyond].T @ H[beyond],
+                               rtol=1e-10, atol=1e-12 * np.abs(H.T @ H).max())
 
 
 def test_the_reweighted_step_lowers_the_anchored_error():
