@@ -53,7 +53,7 @@ NEWTON_FROM = 1.0
 
 def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, max_iterations: int, tol: float,
                  progress: Progress | None = None, curvature: WalkCurvature | None = None,
-                 merit: AnchoredMerit | None = None) -> tuple[gtsam.Values, int]:
+                 merit: AnchoredMerit | None = None, newton_first: bool = False) -> tuple[gtsam.Values, int]:
     """Gauss–Newton with a halving line search; stops when the largest wind step is below ``tol`` (m/s).
 
     A step halved below 1e-3 is taken whatever its error; when it also ends the solve its error is not
@@ -62,10 +62,11 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int
     curvature added to each linearisation (:mod:`.walk_curvature`).  ``merit``: the power factors' errors
     are anchored at their last linearisation (``anchored_error``); a step is taken on that merit, and the
     next step's starts from the usual error at the point taken, which ``merit`` gathers in the same pass.
+    ``newton_first``: Newton's step from the first iteration (``values`` near the solution already).
     Returns the solution (gtsam.Values) and the iterations taken.
     """
     error = graph.error(values)
-    iterations, last_step, radius = 0, np.inf, np.inf
+    iterations, last_step, radius = 0, 0.0 if newton_first else np.inf, np.inf
     while iterations < max_iterations:
         iterations += 1
         delta = _step(graph, values, K, curvature, merit, newton=last_step < NEWTON_FROM)
@@ -204,9 +205,10 @@ def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict |
                 solve_graph.add(gtsam.PriorFactorVector(key, value, gtsam.noiseModel.Isotropic.Sigma(len(value), 1e-6)))
     graphs = [graph] if solve_graph is graph else [graph, solve_graph]
     iterations = 0
-    for _ in range(solver.max_rounds):
+    for round_ in range(solver.max_rounds):
+        # after a re-freezing the solution moves little: Newton's step at once
         values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress,
-                                 flight.curvature, flight.merit)
+                                 flight.curvature, flight.merit, newton_first=round_ > 0)
         iterations += n
         changed, moved = flight.refreeze(values, graphs)
         if changed == 0 and moved < 0.01:
