@@ -56,10 +56,9 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int
                  merit: AnchoredMerit | None = None, newton_first: bool = False) -> tuple[gtsam.Values, int]:
     """Gauss–Newton with a halving line search; stops when the largest wind step is below ``tol`` (m/s).
 
-    A step halved below 1e-3 is taken whatever its error; when it also ends the solve its error is not
-    evaluated (a pass over the flight that would go unused: the callers replace every power factor after
-    this returns, so no factor's warm start misses it).  ``curvature``: the Huber walk factors' exact
-    curvature added to each linearisation (:mod:`.walk_curvature`).  ``merit``: the power factors' errors
+    The line search is :func:`_line_search`'s (a last step below ``tol`` is taken unevaluated).
+    ``curvature``: the Huber walk factors' exact curvature added to each linearisation
+    (:mod:`.walk_curvature`).  ``merit``: the power factors' errors
     are anchored at their last linearisation (``anchored_error``); a step is taken on that merit, and the
     next step's starts from the usual error at the point taken, which ``merit`` gathers in the same pass.
     ``newton_first``: Newton's step from the first iteration (``values`` near the solution already).
@@ -76,26 +75,38 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int
         # and halving it from 1 again costs passes
         step = 1.0 if max_step <= radius else 0.5 ** math.ceil(math.log2(max_step / radius))
         first = step
-        while True:
-            trial = values.retract(delta if step == 1.0 else delta.scale(step))
-            if step < 1e-3 and step * max_step < tol:
-                break  # taken whatever its error, and the last step: its error would go unused
-            if merit is not None:
-                merit.reset()
-            trial_error = graph.error(trial)
-            if trial_error <= error * (1 + 1e-12) or step < 1e-3:
-                break
-            step *= 0.5
-        if merit is not None:  # the usual error at the point taken: the next linearisation's anchored error there
-            trial_error += merit.difference
-        values, error, last_step = trial, trial_error, step * max_step
-        if step < first:
-            radius = 2.0 * last_step
+        trial, trial_error, step = _line_search(graph, values, delta, step, max_step, error, tol, merit)
+        values, last_step = trial, step * max_step
         if progress is not None:
             progress.update(1)
-        if step * max_step < tol:
+        if trial_error is None or last_step < tol:
             break
+        error = trial_error
+        if step < first:
+            radius = 2.0 * last_step
     return values, iterations
+
+
+def _line_search(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, delta: gtsam.VectorValues, step: float,
+                 max_step: float, error: float, tol: float, merit: AnchoredMerit | None
+                 ) -> tuple[gtsam.Values, float | None, float]:
+    """The step ``delta`` × ``step``, halved until its error is at most ``error`` or it is below 1e-3 (then
+    taken whatever its error): (values, their usual error, step).  A step below ``tol`` (m/s) ends the solve:
+    it is taken without its error (None), a pass over the flight that would go unused (the callers replace
+    every power factor after the solve, so no factor's warm start misses it)."""
+    while True:
+        trial = values.retract(delta if step == 1.0 else delta.scale(step))
+        if step * max_step < tol:
+            return trial, None, step
+        if merit is not None:
+            merit.reset()
+        trial_error = graph.error(trial)
+        if trial_error <= error * (1 + 1e-12) or step < 1e-3:
+            break
+        step *= 0.5
+    if merit is not None:  # the usual error at the point taken: the next linearisation's anchored error there
+        trial_error += merit.difference
+    return trial, trial_error, step
 
 
 def _step(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, curvature: WalkCurvature | None,

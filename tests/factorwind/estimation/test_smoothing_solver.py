@@ -7,16 +7,20 @@ from factorwind.estimation.smoothing import gauss_newton
 from factorwind.estimation.symbols import WIND
 
 
-def reference_gauss_newton(graph, values, K, max_iterations, tol):
-    """The loop as it was before: every trial's error evaluated."""
+def reference_gauss_newton(graph, values, K, max_iterations, tol, skip_last=False):
+    """The loop as it was before: every trial's error evaluated (``skip_last``: but a step below ``tol``,
+    which ends the solve)."""
     error = graph.error(values)
     iterations = 0
     while iterations < max_iterations:
         iterations += 1
         delta = graph.linearize(values).optimize()
+        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(K))
         step = 1.0
         while True:
             trial = values.retract(delta if step == 1.0 else delta.scale(step))
+            if skip_last and step * max_step < tol:
+                return trial, iterations
             trial_error = graph.error(trial)
             if trial_error <= error * (1 + 1e-12) or step < 1e-3:
                 break
@@ -56,7 +60,7 @@ def chain(K: int, calls: list) -> tuple[gtsam.NonlinearFactorGraph, gtsam.Values
 def test_gauss_newton_takes_the_steps_it_took():
     ref_calls, calls = [], []
     graph, values = chain(40, ref_calls)
-    expected, n_expected = reference_gauss_newton(graph, values, 40, 30, 1e-9)
+    expected, n_expected = reference_gauss_newton(graph, values, 40, 30, 1e-9, skip_last=True)
     graph, values = chain(40, calls)
     got, n = gauss_newton(graph, values, 40, 30, 1e-9)
     assert n == n_expected > 2
@@ -65,23 +69,26 @@ def test_gauss_newton_takes_the_steps_it_took():
     assert calls == ref_calls  # the factors are evaluated at the same points in the same order
 
 
-def test_gauss_newton_skips_only_the_forced_last_steps_error():
-    """A step the line search halves below 1e-3 is taken whatever its error; when it also ends the solve,
-    its error is not evaluated (the caller re-freezes the factors), the solution is the same."""
-    ref_calls, calls = [], []
-    graph, values = chain(5, ref_calls)
+def test_a_last_step_below_the_tolerance_is_taken_without_its_error():
+    """A step below the tolerance ends the solve and is taken whatever its error, unevaluated (the caller
+    re-freezes the factors): here the first step (16 m/s, evaluated and refused: the error only grows
+    along it) halved once to 8 m/s, below the 10 m/s asked."""
+    calls = []
+    graph, values = chain(5, calls)
     # a direction along which the error only grows: the Jacobian's sign is wrong
     graph.add(gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(3), [WIND.key(0)],
                                  lambda this, v, H: _wrong_sign(v, H)))
-    expected, n_expected = reference_gauss_newton(graph, values, 5, 30, 10.0)
-    graph, values = chain(5, calls)
-    graph.add(gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(3), [WIND.key(0)],
-                                 lambda this, v, H: _wrong_sign(v, H)))
+    delta = graph.linearize(values).optimize()
+    assert 10.0 < max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(5)) < 20.0
+    expected = values.retract(delta.scale(0.5))
+    calls.clear()
     got, n = gauss_newton(graph, values, 5, 30, 10.0)
-    assert n == n_expected == 1
+    assert n == 1
     for k in range(5):
         assert got.atVector(WIND.key(k)).tobytes() == expected.atVector(WIND.key(k)).tobytes()
-    assert len(calls) == len(ref_calls) - 5 and calls == ref_calls[:len(calls)]  # one error pass fewer
+    # the start's error and linearisation, the full step's error; not the half step's
+    assert len(calls) == 15 and len({x for _, x in calls}) == 10
+    assert graph.error(got) > graph.error(values)
 
 
 def _wrong_sign(v, H):
