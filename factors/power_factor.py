@@ -335,11 +335,36 @@ def _huber_correction(merit: AnchoredMerit, keys: list[int], out: tuple, huber: 
     Huber threshold in the evaluation ``out``, in ``merit.corrections``."""
     if huber <= 0.0:
         return
-    beyond = np.abs(out[3]) > huber * out[4]
-    if not beyond.any():
-        return
-    rows = out[1][beyond] if out[2] is None else np.hstack([out[1][beyond], out[2][beyond]])
-    merit.corrections.append((keys, -(1.0 - NEWTON_KEPT) * (rows.T @ rows)))
+    n = 3 + (0 if out[2] is None else out[2].shape[1])
+    G = np.empty((n, n))
+    if _beyond_curvature(out[1], _NO_ROWS if out[2] is None else out[2], out[3], out[4], huber,
+                         -(1.0 - NEWTON_KEPT), G):
+        merit.corrections.append((keys, G))
+
+
+_NO_ROWS = np.zeros((0, 0))
+
+
+@njit(cache=True)
+def _beyond_curvature(H, Hg, raw, sig, huber_k, scale, G):
+    """G = scale Σ r_jᵀ r_j over the rows r_j = [H_j | Hg_j] whose |raw / σ| exceeds ``huber_k``, in place;
+    returns how many rows there were."""
+    n3 = 3
+    n = G.shape[0]
+    G[:, :] = 0.0
+    count = 0
+    for j in range(len(raw)):
+        if abs(raw[j]) > huber_k * sig[j]:
+            count += 1
+            for a in range(n):
+                ra = H[j, a] if a < n3 else Hg[j, a - n3]
+                for b in range(n):
+                    rb = H[j, b] if b < n3 else Hg[j, b - n3]
+                    G[a, b] += ra * rb
+    for a in range(n):
+        for b in range(n):
+            G[a, b] *= scale
+    return count
 
 
 _NO_GAIN = np.ones(0)

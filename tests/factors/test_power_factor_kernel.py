@@ -143,3 +143,25 @@ def test_the_reweighted_step_lowers_the_anchored_error():
         moved = gtsam.Values()
         moved.insert(W(0), w0 + t * delta)
         assert graph.error(moved) < e0
+
+
+def test_the_huber_correction_covers_the_power_gains():
+    from factors.power_factor import NEWTON_KEPT
+
+    block = _variants()[1]
+    w0, gain = np.array([3.0, -1.5, 0.8]), np.linspace(0.9, 1.1, 6)
+    operating = freeze_states(block, w0)
+    merit = AnchoredMerit()
+    f = power_factor(W(0), block, operating, gain_key=1, n_rotors=6, anchored_error=merit)
+    values = gtsam.Values()
+    values.insert(W(0), w0)
+    values.insert(1, gain)
+    lin = f.linearize(values)
+    A, _ = lin.jacobian()  # [H | Hg]
+    keys, G = merit.corrections[0]
+    assert keys == [W(0), 1] and G.shape == (9, 9)
+    out = _FactorEvaluation(block, operating)(w0, gain)
+    beyond = np.abs(out[3] / out[4]) > block.huber_k
+    assert 0 < beyond.sum() < len(block)
+    np.testing.assert_allclose(G, -(1 - NEWTON_KEPT) * A[beyond].T @ A[beyond], rtol=1e-12,
+                               atol=1e-12 * np.abs(A.T @ A).max())
