@@ -262,17 +262,24 @@ class AnchoredMerit:
 
 
 @njit(cache=True)
-def _merit_residual(raw, sig, op_w, huber_k, out):
-    """√w_op ψ(raw / σ) in place, ψ(e) = sign(e) √(2ρ(e)) with ρ the Huber loss at ``huber_k`` (none if
-    ≤ 0); returns ½ Σ out²."""
-    total = 0.0
+def _merit_at(raw, sig, op_w, huber_k):
+    """√w_op ψ(raw / σ), ψ(e) = sign(e) √(2ρ(e)) with ρ the Huber loss at ``huber_k`` (none if ≤ 0)."""
+    e = raw / sig
+    if huber_k > 0.0 and abs(e) > huber_k:
+        e = math.copysign(math.sqrt(2.0 * huber_k * abs(e) - huber_k * huber_k), e)
+    return e * math.sqrt(op_w)
+
+
+@njit(cache=True)
+def _merits(raw, sig, sig_anchor, op_w, huber_k, out):
+    """The merit residuals with σ = ``sig_anchor`` in ``out``; returns ½ Σ (with ``sig``)² − ½ Σ out², the
+    merit anchored at the point itself less the one anchored at the last linearisation."""
+    difference = 0.0
     for j in range(len(raw)):
-        e = raw[j] / sig[j]
-        if huber_k > 0.0 and abs(e) > huber_k:
-            e = math.copysign(math.sqrt(2.0 * huber_k * abs(e) - huber_k * huber_k), e)
-        out[j] = e * math.sqrt(op_w[j])
-        total += out[j] * out[j]
-    return 0.5 * total
+        out[j] = _merit_at(raw[j], sig_anchor[j], op_w[j], huber_k)
+        own = _merit_at(raw[j], sig[j], op_w[j], huber_k)
+        difference += 0.5 * (own * own - out[j] * out[j])
+    return difference
 
 
 def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None = None, *,
@@ -321,9 +328,8 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
                 _huber_correction(anchored_error, keys, out, huber)
         elif anchored_error is not None and len(out) > 3:
             e = np.empty(m)
-            anchored = _merit_residual(out[3], out[4] if anchor[0] is None else anchor[0], out[5], huber, e)
-            if anchor[0] is not None:
-                anchored_error.difference += _merit_residual(out[3], out[4], out[5], huber, np.empty(m)) - anchored
+            anchored_error.difference += _merits(out[3], out[4], out[4] if anchor[0] is None else anchor[0], out[5],
+                                                 huber, e)
             return e
         return out[0]
 
