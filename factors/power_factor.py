@@ -204,8 +204,9 @@ def _whitened(block, wind, gain, operating, v_i):
 
 @njit(cache=True)
 def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
-               vrs_weight, huber_k, rotor, e, H, Hg):
-    """Measurement j of :func:`_whiten_kernel` (also the factor kernel's second half)."""
+               vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, op_w):
+    """Measurement j of :func:`_whiten_kernel` (also the factor kernel's second half); ``raw``, ``sig`` and
+    ``op_w`` receive g P − P_meas, σ and the operating state's weight (before the Huber weight)."""
     sigma = sigma_fixed[j]
     if split:
         d = speed_meas[j] - g[j] * dp_dvh[j] * vh_speed[j]
@@ -215,6 +216,7 @@ def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_
     if huber_k > 0.0 and abs(ej) > huber_k:
         w *= huber_k / abs(ej)
     s = math.sqrt(w)
+    raw[j], sig[j], op_w[j] = g[j] * p[j] - p_meas[j], sigma, 1.0 if active[j] else vrs_weight
     e[j] = ej * s
     for i in range(3):
         H[j, i] = g[j] * J[j, i] / sigma * s
@@ -226,20 +228,76 @@ def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_
 def _whiten_kernel(p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
                    vrs_weight, huber_k, rotor, e, H, Hg):
     """Residual (g P − P_meas)/σ with per-rotor weights (operating state, Huber), in place."""
+    raw, sig, op_w = np.empty(len(p)), np.empty(len(p)), np.empty(len(p))
     for j in range(len(p)):
         _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
-                   vrs_weight, huber_k, rotor, e, H, Hg)
+                   vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, op_w)
+
+
+NEWTON_KEPT = 1e-3  # share of the reweighted curvature a Newton correction keeps (see AnchoredMerit)
+
+
+class AnchoredMerit:
+    """What the smoother's Gauss–Newton loop shares with the factors built with ``anchored_error``.
+
+    ``difference``: the sum, over the error evaluations since :meth:`reset`, of (merit anchored at the point
+    itself − merit anchored at the last linearisation), so that one pass gives both (whitened, 1).
+    ``corrections``: per factor linearised since :meth:`reset_corrections`, (keys, G) with G the curvature
+    the per-rotor Huber reweighting adds where a residual is beyond the threshold, times −(1 − NEWTON_KEPT):
+    added to the linearisation (zero gradient) it makes the step Newton's for the Huber loss, whose
+    curvature there is none.
+    """
+
+    def __init__(self) -> None:
+        self.difference = 0.0
+        self.corrections: list[tuple[list[int], np.ndarray]] = []
+
+    def reset(self) -> None:
+        """Start a new error pass."""
+        self.difference = 0.0
+
+    def reset_corrections(self) -> None:
+        """Start a new linearisation."""
+        self.corrections = []
+
+
+@njit(cache=True)
+def _merit_at(raw, sig, op_w, huber_k):
+    """√w_op ψ(raw / σ), ψ(e) = sign(e) √(2ρ(e)) with ρ the Huber loss at ``huber_k`` (none if ≤ 0)."""
+    e = raw / sig
+    if huber_k > 0.0 and abs(e) > huber_k:
+        e = math.copysign(math.sqrt(2.0 * huber_k * abs(e) - huber_k * huber_k), e)
+    return e * math.sqrt(op_w)
+
+
+@njit(cache=True)
+def _merits(raw, sig, sig_anchor, op_w, huber_k, out):
+    """The merit residuals with σ = ``sig_anchor`` in ``out``; returns ½ Σ (with ``sig``)² − ½ Σ out², the
+    merit anchored at the point itself less the one anchored at the last linearisation."""
+    difference = 0.0
+    for j in range(len(raw)):
+        out[j] = _merit_at(raw[j], sig_anchor[j], op_w[j], huber_k)
+        own = _merit_at(raw[j], sig[j], op_w[j], huber_k)
+        difference += 0.5 * (own * own - out[j] * out[j])
+    return difference
 
 
 def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None = None, *,
-                 gain_key: int | None = None, n_rotors: int = 0, health: FactorHealth | None = None
-                 ) -> gtsam.CustomFactor:
+                 gain_key: int | None = None, n_rotors: int = 0, health: FactorHealth | None = None,
+                 anchored_error: AnchoredMerit | None = None) -> gtsam.CustomFactor:
     """A GTSAM factor on wind variable ``key`` (a 3-vector) for one block.
 
     With ``gain_key`` it also acts on an n_rotors-vector of power gains
     (see :func:`whitened_residual`); the block's ``rotor`` indices pick them.
     ``operating`` fixes the operating states (:func:`freeze_states`); the factor keeps its own warm
     start for the induced velocities.  A failed evaluation is zeroed and counted in ``health``.
+
+    ``anchored_error``: an error asked for without Jacobians is the merit of the smoother's steps: the
+    Huber loss of (g P − P_meas) / σ per rotor (weighted by the operating state), with σ (its split, which
+    depends on the wind and the gain) taken at the factor's last linearisation.  The linearisation holds σ
+    constant (the effective variance), so its step lowers this merit, not the error with σ re-evaluated at
+    the trial point; the per-rotor Huber weights are the loss's own (``AnchoredMerit.corrections`` give its
+    curvature).  The linearisation is the same as without.
     """
     m = len(block)
     keys = [key] if gain_key is None else [key, gain_key]
@@ -247,6 +305,8 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
     # GTSAM asks for the error and then the linearisation at the same values (a Gauss–Newton step's line
     # search, then its next linearisation): the evaluation of the last values is kept for that
     last: list = [None, None]
+    anchor: list = [None]  # σ of the last linearisation, with anchored_error
+    huber = -1.0 if block.huber_k is None else float(block.huber_k)
 
     def error(this, values, jacobians):
         wind = values.atVector(key)
@@ -263,9 +323,54 @@ def power_factor(key: int, block: PowerBlock, operating: OperatingPoint | None =
             jacobians[0] = out[1]
             if gain_key is not None:
                 jacobians[1] = out[2]
+            if anchored_error is not None and len(out) > 3:
+                anchor[0] = out[4]
+                _huber_correction(anchored_error, keys, out, huber)
+        elif anchored_error is not None and len(out) > 3:
+            e = np.empty(m)
+            anchored_error.difference += _merits(out[3], out[4], out[4] if anchor[0] is None else anchor[0], out[5],
+                                                 huber, e)
+            return e
         return out[0]
 
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(m), keys, error)
+
+
+def _huber_correction(merit: AnchoredMerit, keys: list[int], out: tuple, huber: float) -> None:
+    """Record −(1 − NEWTON_KEPT) RᵀR, R the whitened Jacobian rows ([H | Hg]) of the residuals beyond the
+    Huber threshold in the evaluation ``out``, in ``merit.corrections``."""
+    if huber <= 0.0:
+        return
+    n = 3 + (0 if out[2] is None else out[2].shape[1])
+    G = np.empty((n, n))
+    if _beyond_curvature(out[1], _NO_ROWS if out[2] is None else out[2], out[3], out[4], huber,
+                         -(1.0 - NEWTON_KEPT), G):
+        merit.corrections.append((keys, G))
+
+
+_NO_ROWS = np.zeros((0, 0))
+
+
+@njit(cache=True)
+def _beyond_curvature(H, Hg, raw, sig, huber_k, scale, G):
+    """G = scale Σ r_jᵀ r_j over the rows r_j = [H_j | Hg_j] whose |raw / σ| exceeds ``huber_k``, in place;
+    returns how many rows there were."""
+    n3 = 3
+    n = G.shape[0]
+    G[:, :] = 0.0
+    count = 0
+    for j in range(len(raw)):
+        if abs(raw[j]) > huber_k * sig[j]:
+            count += 1
+            for a in range(n):
+                ra = H[j, a] if a < n3 else Hg[j, a - n3]
+                for b in range(n):
+                    rb = H[j, b] if b < n3 else Hg[j, b - n3]
+                    G[a, b] += ra * rb
+    for a in range(n):
+        for b in range(n):
+            G[a, b] *= scale
+    return count
 
 
 _NO_GAIN = np.ones(0)
@@ -293,22 +398,26 @@ class _FactorEvaluation:
         self.m = m
 
     def __call__(self, wind: np.ndarray, gain: np.ndarray | None):
-        """(e (m,), H (m,3), Hg (m,n) or None) at ``wind`` (3,) and ``gain`` (n,) or None, float64 arrays (as
-        ``Values.atVector`` gives them); None where the evaluation fails."""
+        """(e (m,), H (m,3), Hg (m,n) or None, g P − P_meas (m,) W, σ (m,) W, operating weight (m,)) at
+        ``wind`` (3,) and ``gain`` (n,) or None, float64 arrays (as ``Values.atVector`` gives them); None where
+        the evaluation fails."""
         n = 0 if gain is None else len(gain)
         if n and (not self.has_rotor or self.rotor_max >= n):
             return None  # the power-gain vector is shorter than the block's rotor indices
         m = self.m
         e, H, Hg = np.empty(m), np.empty((m, 3)), np.zeros((m, n))
-        total = _factor_kernel(*self.args, wind, _NO_GAIN if gain is None else gain, n > 0, *self.tail, e, H, Hg)
+        raw, sig, op_w = np.empty(m), np.empty(m), np.empty(m)
+        total = _factor_kernel(*self.args, wind, _NO_GAIN if gain is None else gain, n > 0, *self.tail, e, H, Hg,
+                               raw, sig, op_w)
         if not math.isfinite(total):
             return None
-        return e, H, (Hg if gain is not None else None)
+        return e, H, (Hg if gain is not None else None), raw, sig, op_w
 
 
 @njit(cache=True)
 def _factor_kernel(W2R, motion, v_h, area, rho, v_i, horizontal, href, p_meas, sigma_fixed, sigma_rest, speed_meas,
-                   vh_speed, split, wind, gain, has_gain, rotor, active_in, frozen, vrs_weight, huber_k, e, H, Hg):
+                   vh_speed, split, wind, gain, has_gain, rotor, active_in, frozen, vrs_weight, huber_k, e, H, Hg,
+                   raw, sig, op_w):
     """:func:`evaluate_power` then :func:`_whiten_kernel`, per measurement; returns Σ e + Σ H (finite or not)."""
     m = len(v_h)
     w = np.empty(3)
@@ -326,7 +435,7 @@ def _factor_kernel(W2R, motion, v_h, area, rho, v_i, horizontal, href, p_meas, s
             g[j] = gain[rotor[j]]
         active[j] = active_in[j] if frozen else state[j] == NORMAL
         _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
-                   vrs_weight, huber_k, rotor, e, H, Hg)
+                   vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, op_w)
         total += e[j] + H[j, 0] + H[j, 1] + H[j, 2]
     return total
 

@@ -9,18 +9,20 @@ start and again at each solution until they no longer change.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import gtsam
 import numpy as np
 
-from factors.power_factor import OperatingPoint
+from factors.power_factor import AnchoredMerit, OperatingPoint
 from factorwind.estimation.calibration_report import CalibrationState, calibration_states
 from factorwind.estimation.graph import GraphBuilder
 from factorwind.estimation.measurements import build_inputs
 from factorwind.estimation.online import Progress, run_online
 from factorwind.estimation.symbols import CONTACT, POWER_GAIN, WIND, chain_of
+from factorwind.estimation.walk_curvature import WalkCurvature
 
 if TYPE_CHECKING:
     from factorwind.calibration.model import Calibration
@@ -44,36 +46,104 @@ class SmoothResult:
     contact: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
+# the walk factors' exact curvature (:mod:`.walk_curvature`) once the previous step was below this (m/s):
+# from the causal pass's start, the first step is the reweighted one (the safer far from the solution)
+NEWTON_FROM = 1.0
+
+
 def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, max_iterations: int, tol: float,
-                 progress: Progress | None = None) -> tuple[gtsam.Values, int]:
+                 progress: Progress | None = None, curvature: WalkCurvature | None = None,
+                 merit: AnchoredMerit | None = None, newton_first: bool = False) -> tuple[gtsam.Values, int]:
     """Gauss–Newton with a halving line search; stops when the largest wind step is below ``tol`` (m/s).
 
-    A step halved below 1e-3 is taken whatever its error; when it also ends the solve its error is not
-    evaluated (a pass over the flight that would go unused: the callers replace every power factor after
-    this returns, so no factor's warm start misses it).  Returns the solution (gtsam.Values) and the
-    iterations taken.
+    The line search is :func:`_line_search`'s (a last step below ``tol`` is taken unevaluated).
+    ``curvature``: the Huber walk factors' exact curvature added to each linearisation
+    (:mod:`.walk_curvature`).  ``merit``: the power factors' errors
+    are anchored at their last linearisation (``anchored_error``); a step is taken on that merit, and the
+    next step's starts from the usual error at the point taken, which ``merit`` gathers in the same pass.
+    ``newton_first``: Newton's step from the first iteration (``values`` near the solution already).
+    Returns the solution (gtsam.Values) and the iterations taken.
     """
     error = graph.error(values)
-    iterations = 0
+    iterations, last_step, radius = 0, 0.0 if newton_first else np.inf, np.inf
     while iterations < max_iterations:
         iterations += 1
-        delta = graph.linearize(values).optimize()
-        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(0, K, max(1, K // 200)))
-        step = 1.0
-        while True:
-            trial = values.retract(delta if step == 1.0 else delta.scale(step))
-            if step < 1e-3 and step * max_step < tol:
-                break  # taken whatever its error, and the last step: its error would go unused
-            trial_error = graph.error(trial)
-            if trial_error <= error * (1 + 1e-12) or step < 1e-3:
-                break
-            step *= 0.5
-        values, error = trial, trial_error
+        delta = _step(graph, values, K, curvature, merit, newton=last_step < NEWTON_FROM)
+        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(K))
+        # after a step the line search had to halve, at most twice that step (m/s): where the walk's loss is
+        # linear on both sides of an interval with little data, Newton's step runs far past the next threshold,
+        # and halving it from 1 again costs passes
+        step = 1.0 if max_step <= radius else 0.5 ** math.ceil(math.log2(max_step / radius))
+        first = step
+        trial, trial_error, step = _line_search(graph, values, delta, step, max_step, error, tol, merit)
+        values, last_step = trial, step * max_step
         if progress is not None:
             progress.update(1)
-        if step * max_step < tol:
+        if trial_error is None or last_step < tol:
             break
+        error = trial_error
+        if step < first:
+            radius = 2.0 * last_step
     return values, iterations
+
+
+def _line_search(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, delta: gtsam.VectorValues, step: float,
+                 max_step: float, error: float, tol: float, merit: AnchoredMerit | None
+                 ) -> tuple[gtsam.Values, float | None, float]:
+    """The step ``delta`` × ``step``, halved until its error is at most ``error`` or it is below 1e-3 (then
+    taken whatever its error): (values, their usual error, step).  A step below ``tol`` (m/s) ends the solve:
+    it is taken without its error (None), a pass over the flight that would go unused (the callers replace
+    every power factor after the solve, so no factor's warm start misses it)."""
+    while True:
+        trial = values.retract(delta if step == 1.0 else delta.scale(step))
+        if step * max_step < tol:
+            return trial, None, step
+        if merit is not None:
+            merit.reset()
+        trial_error = graph.error(trial)
+        if trial_error <= error * (1 + 1e-12) or step < 1e-3:
+            break
+        step *= 0.5
+    if merit is not None:  # the usual error at the point taken: the next linearisation's anchored error there
+        trial_error += merit.difference
+    return trial, trial_error, step
+
+
+def _step(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, curvature: WalkCurvature | None,
+          merit: AnchoredMerit | None, newton: bool) -> gtsam.VectorValues:
+    """The Gauss–Newton step at ``values``; with ``newton``, Newton's for the Huber losses: the walk factors'
+    (``curvature``) and the power factors' per-rotor ones (``merit.corrections``) curvature completed.  The
+    reweighted step where that system cannot be solved (the fallback, never the answer's definition)."""
+    if merit is not None:
+        merit.reset_corrections()
+    linear = graph.linearize(values)
+    if not newton:
+        return linear.optimize()
+    extra = [] if curvature is None else curvature.corrections(np.array([values.atVector(WIND.key(k))
+                                                                          for k in range(K)]))
+    if merit is not None:
+        extra += [_hessian_factor(keys, G) for keys, G in merit.corrections]
+    if not extra:
+        return linear.optimize()
+    completed = gtsam.GaussianFactorGraph()
+    completed.push_back(linear)
+    for f in extra:
+        completed.push_back(f)
+    try:
+        delta = completed.optimize()
+    except RuntimeError:  # an indefinite system: GTSAM's Cholesky refuses it
+        return linear.optimize()
+    if not np.isfinite(delta.vector()).all():
+        return linear.optimize()
+    return delta
+
+
+def _hessian_factor(keys: list[int], G: np.ndarray) -> gtsam.HessianFactor:
+    """A zero-gradient Hessian factor of curvature ``G`` on a 3-vector and, with two keys, the rest."""
+    if len(keys) == 1:
+        return gtsam.HessianFactor(keys[0], G, np.zeros(len(G)), 0.0)
+    n = len(G) - 3
+    return gtsam.HessianFactor(keys[0], keys[1], G[:3, :3], G[:3, 3:], np.zeros(3), G[3:, 3:], np.zeros(n), 0.0)
 
 
 class _FlightGraph:
@@ -86,12 +156,15 @@ class _FlightGraph:
         self.values = gtsam.Values()
         self.power_slots: dict[int, int] = {}  # state → factor index
         self.operating: list[OperatingPoint | None] = [None] * K
+        self.curvature, self.merit = WalkCurvature(), AnchoredMerit()
         for k in range(K):
-            state = builder.state(k, None if start is None else start[k])
+            state = builder.state(k, None if start is None else start[k], anchored_error=self.merit)
             for i, f in enumerate(state.factors):
                 if i == state.power:
                     self.power_slots[k] = self.graph.size()
                     self.operating[k] = state.operating
+                elif k:
+                    self.curvature.add(f, k - 1, k)
                 self.graph.add(f)
             for key in state.keys:
                 value = None if held is None else held.get(key)
@@ -114,7 +187,7 @@ class _FlightGraph:
             if old.horizontal_ref is not None:
                 moved = max(moved, float(np.max(np.abs(new.horizontal_ref - old.horizontal_ref))))
             self.operating[k] = new
-            factor = self.builder.power_factor(k, new)
+            factor = self.builder.power_factor(k, new, anchored_error=self.merit)
             for g in graphs:
                 g.replace(slot, factor)
         return changed, moved
@@ -143,8 +216,10 @@ def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict |
                 solve_graph.add(gtsam.PriorFactorVector(key, value, gtsam.noiseModel.Isotropic.Sigma(len(value), 1e-6)))
     graphs = [graph] if solve_graph is graph else [graph, solve_graph]
     iterations = 0
-    for _ in range(solver.max_rounds):
-        values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress)
+    for round_ in range(solver.max_rounds):
+        # after a re-freezing the solution moves little: Newton's step at once
+        values, n = gauss_newton(solve_graph, values, K, solver.max_iterations, solver.tolerance, progress,
+                                 flight.curvature, flight.merit, newton_first=round_ > 0)
         iterations += n
         changed, moved = flight.refreeze(values, graphs)
         if changed == 0 and moved < 0.01:
