@@ -27,14 +27,24 @@ from factorwind.errors import FactorwindError, FlightLogWarning
 EXIT_INPUT_ERROR = 2
 
 
-def _command_modules():
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        module = importlib.import_module(f"{commands.__name__}.{info.name}")
+def _command_modules(only: str | None = None):
+    """The verbs' modules, every one, or only the one whose name is ``only`` (when there is such a module:
+    a verb's imports are then the only ones a run pays for)."""
+    names = sorted(info.name for info in pkgutil.iter_modules(commands.__path__))
+    if only is not None:  # a module is named as its verb (a trailing _ where the verb is a keyword)
+        module = importlib.import_module(f"{commands.__name__}.{only}_") if f"{only}_" in names else \
+            importlib.import_module(f"{commands.__name__}.{only}") if only in names else None
+        if getattr(module, "NAME", None) == only:
+            yield module
+            return
+    for name in names:
+        module = importlib.import_module(f"{commands.__name__}.{name}")
         if hasattr(module, "NAME"):
             yield module
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The command line's parser: every verb, or with ``only`` just that verb's (when it names one)."""
     parser = argparse.ArgumentParser(
         prog="factorwind",
         description="Estimate the wind a multicopter feels, with its covariance, from IMU, pose "
@@ -42,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"factorwind {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in _command_modules():
+    for module in _command_modules(only):
         p = sub.add_parser(module.NAME, help=module.HELP, description=getattr(module, "DESCRIPTION", module.HELP))
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
@@ -82,8 +92,10 @@ def _warning_line(message, category, filename, lineno, file=None, line=None):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parse(parser, sys.argv[1:] if argv is None else list(argv))
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # a verb as the first argument: only its module is imported (the others' imports cost a start-up share)
+    parser = build_parser(argv[0] if argv and not argv[0].startswith("-") else None)
+    args = parse(parser, argv)
     if args is None:  # no verb: nothing was done, which a script should notice
         parser.print_help(sys.stderr)
         return EXIT_INPUT_ERROR

@@ -1,4 +1,5 @@
-"""The command line's process settings: BLAS on one thread unless the user says otherwise."""
+"""The command line's process settings: BLAS on one thread unless the user says otherwise; a verb imports
+only its own module."""
 
 import os
 import subprocess
@@ -25,3 +26,19 @@ def test_the_cli_keeps_openblas_on_one_thread_unless_told():
     pytest.importorskip("threadpoolctl")
     assert blas_threads() == 1
     assert blas_threads(OPENBLAS_NUM_THREADS="2") == 2
+
+
+def test_a_verb_imports_only_its_own_command_module():
+    from factorwind.cli import _verbs, build_parser
+
+    assert list(_verbs(build_parser("estimate"))) == ["estimate"]
+    assert list(_verbs(build_parser("import"))) == ["import"]  # the module import_.py
+    everything = _verbs(build_parser())
+    assert {"estimate", "import", "simulate", "map"} <= set(everything)
+    assert set(_verbs(build_parser("no-such-verb"))) == set(everything)  # argparse then names the choices
+    check = ("import sys\nfrom factorwind.cli import main\ntry:\n    main(['vehicle', '--help'])\n"
+             "except SystemExit:\n    pass\n"
+             "print(sorted(m for m in sys.modules if m.startswith('factorwind.commands.')))")
+    out = subprocess.run([sys.executable, "-c", check], capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)}, cwd=ROOT)
+    assert out.stdout.strip().splitlines()[-1] == "['factorwind.commands.vehicle']"
