@@ -17,6 +17,7 @@ import numpy as np
 from factorwind.errors import EstimationError
 from factorwind.estimation.inputs import DragInputs, GraphInputs
 from factorwind.signals.interpolation import gap_mask, pose_at
+from factorwind.signals.products import matvec, times_transposed
 from factorwind.signals.wrench import thrust_and_speed_sum
 
 if TYPE_CHECKING:
@@ -70,8 +71,8 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
     thrust_t = flight.esc.t if flight.esc is not None else flight.collective_thrust.t  # type: ignore[union-attr]
     esc_ok = gap_mask(thrust_t, src_t, max_gap=0.1)
     ok = inside & pose.valid & esc_ok & np.all(np.isfinite(src_force), axis=1)
-    Kj = w_sum[:, None, None] * np.einsum("ij,nkj->nik", vehicle.drag.linear, pose.R_bn)  # D Σϖ Rᵀ
-    cj = np.einsum("nij,nj->ni", Kj, pose.velocity)
+    Kj = w_sum[:, None, None] * times_transposed(vehicle.drag.linear, pose.R_bn)  # D Σϖ Rᵀ
+    cj = matvec(Kj, pose.velocity)
     k = inputs.interval_of(src_t)[ok]
     counts = np.bincount(k, minlength=n_states).astype(float)
     has = counts > 0

@@ -18,6 +18,7 @@ from factors.kinematics import rotor_air_velocity
 from factors.power_factor import PowerBlock
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.signals.interpolation import gap_mask, pose_at
+from factorwind.signals.products import rotated_frames
 from factorwind.signals.rotor_acceleration import derivative_noise_gain, lowpass, rotor_acceleration
 
 if TYPE_CHECKING:
@@ -83,7 +84,7 @@ def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Esti
     Rpb = vehicle.body_to_rotor
     motion = rotor_air_velocity(pose.R_bn, pose.velocity, np.zeros_like(pose.velocity), pose.omega_body,
                                 vehicle.rotor_positions, Rpb)
-    W2R = np.einsum("kij,nlj->nkil", Rpb, pose.R_bn)
+    W2R = rotated_frames(Rpb, pose.R_bn)
     # The model's kinematic inputs pass the same low-pass as the measured power's: a filtered P_meas
     # against a model that follows every climb and tilt at once leaves residuals correlated with the
     # power, which a free figure of merit absorbs.

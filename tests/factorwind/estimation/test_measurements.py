@@ -32,3 +32,20 @@ def test_drag_from_another_grid_is_refused(flight):
     other = build_inputs(flight, HEXA, CFG.with_settings({"state_rate": 4.0}), causal=False)
     with pytest.raises(EstimationError, match="drag_from"):
         build_inputs(flight, HEXA, CFG, causal=True, drag_from=other)
+
+
+def test_the_considers_power_model_in_one_call_equals_it_interval_by_interval(flight):
+    from dataclasses import replace
+
+    from factors.power_factor import power_model
+    from factorwind.estimation.consider import at_estimates
+
+    inputs = build_inputs(flight, HEXA, CFG, causal=True)
+    rng = np.random.default_rng(0)
+    wind = rng.normal(size=(inputs.n_states, 3)) * 2
+    wind[3] = np.nan  # an interval without a finite estimate is left out
+    ks, ev, bounds = at_estimates(inputs, wind)
+    assert 3 not in ks and len(ks) > 10
+    for k, a, b in zip(ks, bounds[:-1], bounds[1:], strict=True):
+        p, J, state = power_model(replace(inputs.power[k], horizontal=True), wind[k])
+        assert np.array_equal(ev.p[a:b], p) and np.array_equal(ev.J[a:b], J) and np.array_equal(ev.state[a:b], state)
