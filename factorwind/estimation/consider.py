@@ -20,10 +20,10 @@ import numpy as np
 
 from factors.drag_factor import drag_residual
 from factors.momentum import NORMAL
-from factors.power_factor import PowerBlock, PowerEvaluation, evaluate_power
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.drag_models import DRAG_MODELS
 from factorwind.estimation.inputs import GraphInputs
+from factorwind.estimation.power_at import power_at_estimates
 
 if TYPE_CHECKING:
     from factorwind.vehicle import Vehicle
@@ -84,33 +84,6 @@ def thrust(wind: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle:
     return force_covariance(wind, inputs, vehicle, np.diag([0.0, 0.0, sigma_f**2])), sigma_f
 
 
-def at_estimates(inputs: GraphInputs, wind: np.ndarray) -> tuple[list[int], PowerEvaluation, np.ndarray]:
-    """The power model of every interval's samples at that interval's ``wind`` (K,3) NED m/s with the full
-    Jacobian (horizontal columns too), in one compiled call: (the intervals k with a power block and a finite
-    wind, their samples' evaluations one after the other, the bounds (len(k) + 1,) of each k's in them).
-
-    Each interval's wind is folded into its samples' rotor motion (v = motion − R W, summed as the kernel sums
-    it) and the model evaluated at zero wind: the numbers of :func:`factors.power_factor.power_model` per interval.
-    """
-    ks = [k for k, block in enumerate(inputs.power) if block is not None and np.all(np.isfinite(wind[k]))]
-    blocks = [inputs.power[k] for k in ks]
-    bounds = np.cumsum([0] + [len(b) for b in blocks])
-    if not blocks:
-        return ks, PowerEvaluation(*(np.zeros(0), np.zeros((0, 3)), np.zeros(0, np.int8), np.zeros(0), np.zeros(0))), \
-            bounds
-    assert all(b.rho == blocks[0].rho for b in blocks)  # the vehicle's air density
-    W2R = np.concatenate([b.world_to_rotor for b in blocks])
-    w = np.repeat(wind[ks], np.diff(bounds), axis=0)
-    turned = (W2R[:, :, 0] * w[:, None, 0] + W2R[:, :, 1] * w[:, None, 1]) + W2R[:, :, 2] * w[:, None, 2]
-    motion = np.concatenate([b.rotor_motion for b in blocks]) - turned
-
-    def cat(name: str) -> np.ndarray:
-        return np.concatenate([getattr(b, name) for b in blocks])
-
-    one = PowerBlock(W2R, motion, cat("v_h"), cat("p_meas"), cat("sigma"), cat("area"), blocks[0].rho)
-    return ks, evaluate_power(one, np.zeros(3)), bounds
-
-
 def vertical(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: EstimatorConfig, vehicle: Vehicle,
              common_gain_sigma: float | None = None) -> tuple[np.ndarray, float]:
     """What the power factors take as known, added to each interval's vertical variance.
@@ -127,15 +100,18 @@ def vertical(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: Estima
     if common_gain_sigma is not None:
         sigma_g = max(sigma_g, common_gain_sigma)
     out = np.zeros((len(wind), 3, 3))
-    ks, ev, bounds = at_estimates(inputs, wind)
-    for k, a, b in zip(ks, bounds[:-1], bounds[1:], strict=True):
-        p, J = ev.p[a:b], ev.J[a:b]
-        used = ev.state[a:b] == NORMAL
+    at = power_at_estimates(inputs, wind)  # power_model per interval, at the estimate, in one call
+    for k, block in enumerate(inputs.power):
+        if at is None or block is None or not np.all(np.isfinite(wind[k])):
+            continue
+        a, b = at.bounds[k], at.bounds[k + 1]
+        p, J = at.ev.p[a:b], at.ev.J[a:b]
+        used = at.ev.state[a:b] == NORMAL
         slope = float(np.sum(J[used, 2]))
         if not used.any() or abs(slope) < 1e-9:
             continue
         extra = (float(np.sum(p[used])) / slope * sigma_g) ** 2
-        if not inputs.power[k].horizontal:
+        if not block.horizontal:
             h = -np.sum(J[used, :2], axis=0) / slope
             extra += float(h @ cov[k, :2, :2] @ h)
         out[k, 2, 2] = extra

@@ -27,8 +27,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from factors.power_factor import evaluate_power
+from factors.momentum import NORMAL
 from factorwind.estimation.consistency import Track, track_at
+from factorwind.estimation.power_at import power_at_estimates
 from factorwind.estimation.symbols import POWER_GAIN
 
 if TYPE_CHECKING:
@@ -42,21 +43,30 @@ def _power_sums(builder: GraphBuilder, wind: np.ndarray, track: Track, intervals
     """Per interval of ``intervals`` and rotor: Σ g P_model and Σ P_meas (W) over the normal-state samples."""
     n = builder.n
     model, meas = np.zeros((len(intervals), n)), np.zeros((len(intervals), n))
-    for row, k in enumerate(intervals):
-        block = builder.inputs.power[k]
-        if block is None or block.rotor is None:
-            continue
-        operating = builder.operating_point(k, wind[k])
-        assert operating is not None  # the block exists
-        p = evaluate_power(block, wind[k], horizontal_ref=operating.horizontal_ref).p
-        if builder.chains.power_gain:
-            gain = track_at(track, k).get(POWER_GAIN.key(int(builder.epoch[k])))
-            if gain is not None:
-                p = p * np.asarray(gain)[block.rotor]
-        use = operating.active
-        np.add.at(model[row], block.rotor[use], p[use])
-        np.add.at(meas[row], block.rotor[use], block.p_meas[use])
-    return model, meas
+    at = power_at_estimates(builder.inputs, wind)  # the model at each interval's estimate, in one call
+    if at is None or at.rotor is None:
+        return model, meas
+    rows = [(row, int(k)) for row, k in enumerate(intervals) if builder.inputs.power[k] is not None]
+    if not rows:
+        return model, meas
+    # the samples of ``intervals``, in their order; each sample's row and its (operating-state) use there
+    take = np.concatenate([np.arange(at.bounds[k], at.bounds[k + 1]) for _, k in rows])
+    row_of = np.concatenate([np.full(at.bounds[k + 1] - at.bounds[k], row) for row, k in rows])
+    p = at.ev.p[take]
+    if builder.chains.power_gain:
+        gain = np.ones((len(intervals), n))
+        for row, k in rows:
+            g = track_at(track, k).get(POWER_GAIN.key(int(builder.epoch[k])))
+            if g is not None:
+                gain[row] = g
+        p = p * gain[row_of, at.rotor[take]]
+    use = at.ev.state[take] == NORMAL
+    cell = (row_of * n + at.rotor[take])[use]
+    # a bincount sums in sample order, as np.add.at does per interval (the same numbers)
+    size = len(intervals) * n
+    meas_all = np.concatenate([builder.inputs.power[k].p_meas for _, k in rows])
+    return (np.bincount(cell, weights=p[use], minlength=size).reshape(len(intervals), n),
+            np.bincount(cell, weights=meas_all[use], minlength=size).reshape(len(intervals), n))
 
 
 def _runs(on: np.ndarray) -> list[tuple[int, int]]:

@@ -63,17 +63,27 @@ def quaternion_matrices(q: np.ndarray) -> np.ndarray:
     return out
 
 
+def _relative_rotations(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per pair of successive unit quaternions ``q`` (M,4): q_j⁻¹ ⊗ q_j+1 on the shorter arc (M−1,4), the norm
+    of its vector part and its rotation angle (M−1,) rad."""
+    rel = _quat_multiply(q[:-1] * [1.0, -1.0, -1.0, -1.0], q[1:])
+    rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)  # the shorter arc: rotation angle in [0, π]
+    s = np.linalg.norm(rel[:, 1:], axis=1)
+    return rel, s, 2.0 * np.arctan2(s, rel[:, 0])
+
+
 def slerp_matrices(t_src: np.ndarray, q: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Attitude at times ``t`` (inside [t_src[0], t_src[-1]]) as (N,3,3) matrices, by spherical linear
-    interpolation of the quaternions ``q`` (M,4) [w, x, y, z] at ``t_src`` (M,) s along the shorter arc."""
+    interpolation of the quaternions ``q`` (M,4) [w, x, y, z] at ``t_src`` (M,) s along the shorter arc.
+
+    The relative rotation of each pair of source samples is taken once per pair, not once per requested
+    time (the sensors' times are several per pose sample)."""
     q = np.asarray(q, dtype=float)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
     j = np.clip(np.searchsorted(t_src, t) - 1, 0, len(t_src) - 2)  # t in (t_src[j], t_src[j+1]]
-    q0, q1 = q[j], q[j + 1]
-    rel = _quat_multiply(q0 * [1.0, -1.0, -1.0, -1.0], q1)  # q0⁻¹ ⊗ q1
-    rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)  # the shorter arc: rotation angle in [0, π]
-    s = np.linalg.norm(rel[:, 1:], axis=1)
-    angle = 2.0 * np.arctan2(s, rel[:, 0])
+    rel_all, s_all, angle_all = _relative_rotations(q)
+    rel, s, angle = rel_all[j], s_all[j], angle_all[j]
+    q0 = q[j]
     alpha = (t - t_src[j]) / (t_src[j + 1] - t_src[j])
     half = 0.5 * alpha * angle
     # sin(α θ/2) / sin(θ/2) times the axis' sin(θ/2)-scaled components; α for a vanishing angle

@@ -34,18 +34,26 @@ def test_drag_from_another_grid_is_refused(flight):
         build_inputs(flight, HEXA, CFG, causal=True, drag_from=other)
 
 
-def test_the_considers_power_model_in_one_call_equals_it_interval_by_interval(flight):
+def test_the_power_model_at_the_estimates_in_one_call_equals_it_interval_by_interval(flight):
     from dataclasses import replace
 
     from factors.power_factor import power_model
-    from factorwind.estimation.consider import at_estimates
+    from factorwind.estimation.power_at import power_at_estimates
 
     inputs = build_inputs(flight, HEXA, CFG, causal=True)
     rng = np.random.default_rng(0)
     wind = rng.normal(size=(inputs.n_states, 3)) * 2
     wind[3] = np.nan  # an interval without a finite estimate is left out
-    ks, ev, bounds = at_estimates(inputs, wind)
-    assert 3 not in ks and len(ks) > 10
-    for k, a, b in zip(ks, bounds[:-1], bounds[1:], strict=True):
-        p, J, state = power_model(replace(inputs.power[k], horizontal=True), wind[k])
-        assert np.array_equal(ev.p[a:b], p) and np.array_equal(ev.J[a:b], J) and np.array_equal(ev.state[a:b], state)
+    at = power_at_estimates(inputs, wind)
+    assert at is not None and len(at.bounds) == inputs.n_states + 1
+    checked = 0
+    for k, block in enumerate(inputs.power):
+        a, b = at.bounds[k], at.bounds[k + 1]
+        if block is None or k == 3:
+            assert block is not None or a == b
+            continue
+        p, J, state = power_model(replace(block, horizontal=True), wind[k])
+        assert np.array_equal(at.ev.p[a:b], p) and np.array_equal(at.ev.J[a:b], J)
+        assert np.array_equal(at.ev.state[a:b], state) and np.array_equal(at.rotor[a:b], block.rotor)
+        checked += 1
+    assert checked > 10

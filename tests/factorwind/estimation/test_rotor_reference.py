@@ -104,3 +104,45 @@ def test_a_frozen_reading_is_excluded_from_its_onset_online_and_flagged_when_fou
     on = (stuck.esc.t >= STUCK[0]) & (stuck.esc.t < STUCK[1])
     # every sample of the constant run is out, the 0.5 s before the flag too (whole intervals: at most 0.6 s more)
     assert on.sum() <= s.summary.excluded_power_samples <= on.sum() + 0.6 * 500 / 6
+
+
+def _sums_interval_by_interval(builder, wind, track, intervals):
+    """The reference sums as first written: the operating point and the model per interval, np.add.at."""
+    from factors.power_factor import evaluate_power
+    from factorwind.estimation.consistency import track_at
+    from factorwind.estimation.symbols import POWER_GAIN
+
+    model, meas = np.zeros((len(intervals), builder.n)), np.zeros((len(intervals), builder.n))
+    for row, k in enumerate(intervals):
+        block = builder.inputs.power[k]
+        if block is None:
+            continue
+        operating = builder.operating_point(k, wind[k])
+        p = evaluate_power(block, wind[k], horizontal_ref=operating.horizontal_ref).p
+        gain = track_at(track, k).get(POWER_GAIN.key(int(builder.epoch[k]))) if builder.chains.power_gain else None
+        if gain is not None:
+            p = p * np.asarray(gain)[block.rotor]
+        use = operating.active
+        np.add.at(model[row], block.rotor[use], p[use])
+        np.add.at(meas[row], block.rotor[use], block.p_meas[use])
+    return model, meas
+
+
+@pytest.mark.parametrize("states", [("force_bias",), ("force_bias", "power_gain")])
+def test_the_reference_sums_in_one_call_equal_them_interval_by_interval(flights, states):
+    from factorwind.estimation.rotor_reference import _power_sums
+    from factorwind.estimation.symbols import POWER_GAIN
+
+    cfg = config(**{"calibration.states": states})
+    inputs = build_inputs(flights[0], HEXA, cfg, causal=True)
+    builder = GraphBuilder(inputs, cfg, HEXA)
+    rng = np.random.default_rng(1)
+    wind = np.c_[3 + 0 * inputs.t_start, -2 + 0 * inputs.t_start, 0 * inputs.t_start] + rng.normal(
+        size=(inputs.n_states, 3)) * 0.5
+    gains = {POWER_GAIN.key(j): 1 + 0.05 * rng.normal(size=HEXA.n_rotors) for j in range(int(builder.epoch.max()) + 1)}
+    track = [gains] * inputs.n_states
+    for intervals in (np.arange(inputs.n_states), np.array([5, 2, 40, 41, 90])):
+        ours, theirs = _power_sums(builder, wind, track, intervals), _sums_interval_by_interval(
+            builder, wind, track, intervals)
+        assert np.array_equal(ours[0], theirs[0]) and np.array_equal(ours[1], theirs[1])
+        assert ours[0].any()

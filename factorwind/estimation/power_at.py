@@ -1,0 +1,43 @@
+"""The power model of every interval's samples at that interval's estimated wind, in one compiled call.
+
+What the passes after a solve ask of each interval (the considers' slopes, the rotors' reference sums):
+:func:`factors.power_factor.power_model` per interval, here over all of an input's samples at once (the
+stacked samples of :func:`.consistency.stacked_power`) with each interval's wind folded into its samples'
+rotor motion, v = motion − R W summed as the kernel sums it, and the model run at zero wind, which gives the
+per-interval calls' numbers bit for bit.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from factors.power_factor import PowerEvaluation, evaluate_power
+from factorwind.estimation.consistency import stacked_power
+from factorwind.estimation.inputs import GraphInputs
+
+
+class PowerAtEstimates(NamedTuple):
+    """``ev``: the evaluations of all samples (full Jacobian ∂P/∂W, W/(m/s), horizontal columns too), the
+    intervals' one after the other; ``bounds`` (K + 1,): interval k's samples are ev[bounds[k]:bounds[k+1]]
+    (none where it has no power block); ``rotor`` (m,) each sample's rotor."""
+
+    ev: PowerEvaluation
+    bounds: np.ndarray
+    rotor: np.ndarray | None
+
+
+def power_at_estimates(inputs: GraphInputs, wind: np.ndarray) -> PowerAtEstimates | None:
+    """The power model at ``wind`` (K,3) NED m/s of every interval of ``inputs``; None without power samples."""
+    stacked = stacked_power(inputs)
+    if stacked is None:
+        return None
+    block, k = stacked
+    w = np.asarray(wind, dtype=float)[k]
+    W2R = block.world_to_rotor
+    turned = (W2R[:, :, 0] * w[:, None, 0] + W2R[:, :, 1] * w[:, None, 1]) + W2R[:, :, 2] * w[:, None, 2]
+    moved = block.__class__(W2R, block.rotor_motion - turned, block.v_h, block.p_meas, block.sigma, block.area,
+                            block.rho)
+    bounds = np.searchsorted(k, np.arange(inputs.n_states + 1))
+    return PowerAtEstimates(evaluate_power(moved, np.zeros(3)), bounds, block.rotor)
