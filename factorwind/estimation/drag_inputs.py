@@ -27,15 +27,19 @@ if TYPE_CHECKING:
     from factorwind.vehicle import Vehicle
 
 
-def _observed_force(flight, vehicle, cfg):
-    """(t (N,) s, force (N,3) N body FRD, Σϖ (N,) rad/s, per-sample σ (3,) N, thrust source)."""
+def _observed_force(flight, vehicle, cfg, inputs: GraphInputs):
+    """(t (N,) s, force (N,3) N body FRD, Σϖ (N,) rad/s, per-sample σ (3,) N, thrust source) of the samples
+    inside ``inputs``' intervals (every other sample's would be dropped: a block's window holds its history)."""
     if getattr(flight, "external_wrench", None) is not None:
-        t, force = flight.external_wrench.t, flight.external_wrench.force
+        inside = inputs.inside(flight.external_wrench.t)
+        t, force = flight.external_wrench.t[inside], flight.external_wrench.force[inside]
         _, w_sum, thrust_source = thrust_and_speed_sum(vehicle, flight, t)
         return t, force, w_sum, np.zeros(3), thrust_source
-    t = flight.imu.t
+    inside = inputs.inside(flight.imu.t)
+    t = flight.imu.t[inside]
     thrust, w_sum, thrust_source = thrust_and_speed_sum(vehicle, flight, t)
-    return t, vehicle.mass * flight.imu.accel - thrust, w_sum, np.full(3, vehicle.mass * cfg.noise.accel), thrust_source
+    return t, vehicle.mass * flight.imu.accel[inside] - thrust, w_sum, np.full(3, vehicle.mass * cfg.noise.accel), \
+        thrust_source
 
 
 def _thrust_sigma(inputs: GraphInputs, thrust_t: np.ndarray, vehicle, cfg) -> np.ndarray:
@@ -61,16 +65,15 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
                cal: Calibration | None) -> None:
     """Fill ``inputs.drag`` and the drag counts."""
     n_states = inputs.n_states
-    src_t, src_force, w_sum, f_per_sample_sigma, thrust_source = _observed_force(flight, vehicle, cfg)
+    src_t, src_force, w_sum, f_per_sample_sigma, thrust_source = _observed_force(flight, vehicle, cfg, inputs)
     inputs.counts.thrust_source = thrust_source
     if cal is not None and cal.force_bias is not None:
         src_force = src_force - cal.force_bias
-    inside = inputs.inside(src_t)
     assert flight.pose is not None and (flight.esc is not None or flight.collective_thrust is not None)
     pose = pose_at(flight.pose, src_t, gyro_t=None, gyro=None)
     thrust_t = flight.esc.t if flight.esc is not None else flight.collective_thrust.t  # type: ignore[union-attr]
     esc_ok = gap_mask(thrust_t, src_t, max_gap=0.1)
-    ok = inside & pose.valid & esc_ok & np.all(np.isfinite(src_force), axis=1)
+    ok = pose.valid & esc_ok & np.all(np.isfinite(src_force), axis=1)
     Kj = w_sum[:, None, None] * times_transposed(vehicle.drag.linear, pose.R_bn)  # D Σϖ Rᵀ
     cj = matvec(Kj, pose.velocity)
     k = inputs.interval_of(src_t)[ok]
