@@ -101,20 +101,23 @@ def vertical(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: Estima
         sigma_g = max(sigma_g, common_gain_sigma)
     out = np.zeros((len(wind), 3, 3))
     at = power_at_estimates(inputs, wind)  # power_model per interval, at the estimate, in one call
-    for k, block in enumerate(inputs.power):
-        if at is None or block is None or not np.all(np.isfinite(wind[k])):
-            continue
-        a, b = at.bounds[k], at.bounds[k + 1]
-        p, J = at.ev.p[a:b], at.ev.J[a:b]
-        used = at.ev.state[a:b] == NORMAL
-        slope = float(np.sum(J[used, 2]))
-        if not used.any() or abs(slope) < 1e-9:
-            continue
-        extra = (float(np.sum(p[used])) / slope * sigma_g) ** 2
-        if not block.horizontal:
-            h = -np.sum(J[used, :2], axis=0) / slope
-            extra += float(h @ cov[k, :2, :2] @ h)
-        out[k, 2, 2] = extra
+    if at is None:
+        return out, sigma_g
+    K, k = len(wind), at.interval
+    used = (at.ev.state == NORMAL) & np.all(np.isfinite(wind), axis=1)[k]
+    ku = k[used]
+
+    def per_interval(x: np.ndarray) -> np.ndarray:
+        return np.bincount(ku, weights=x[used], minlength=K)
+
+    slope = per_interval(at.ev.J[:, 2])
+    on = (np.bincount(ku, minlength=K) > 0) & (np.abs(slope) >= 1e-9)
+    safe = np.where(on, slope, 1.0)
+    extra = (per_interval(at.ev.p) / safe * sigma_g) ** 2
+    vertical_only = np.array([b is not None and not b.horizontal for b in inputs.power])
+    h = -np.stack([per_interval(at.ev.J[:, 0]), per_interval(at.ev.J[:, 1])], axis=1) / safe[:, None]
+    extra += np.where(vertical_only, np.einsum("ki,kij,kj->k", h, cov[:, :2, :2], h), 0.0)
+    out[:, 2, 2] = np.where(on, extra, 0.0)
     return out, sigma_g
 
 

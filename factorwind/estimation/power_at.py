@@ -9,6 +9,7 @@ per-interval calls' numbers bit for bit.
 
 from __future__ import annotations
 
+import weakref
 from typing import NamedTuple
 
 import numpy as np
@@ -26,10 +27,26 @@ class PowerAtEstimates(NamedTuple):
     ev: PowerEvaluation
     bounds: np.ndarray
     rotor: np.ndarray | None
+    interval: np.ndarray  # (m,) each sample's interval
+
+
+# the last evaluation: the considers and the judge's reference sums ask for the same block at the same winds
+_LAST: list = [None, None, None]
 
 
 def power_at_estimates(inputs: GraphInputs, wind: np.ndarray) -> PowerAtEstimates | None:
     """The power model at ``wind`` (K,3) NED m/s of every interval of ``inputs``; None without power samples."""
+    wind = np.asarray(wind, dtype=float)
+    ref, last_wind, last = _LAST
+    if ref is not None and ref() is inputs and last_wind.shape == wind.shape and np.array_equal(
+            last_wind, wind, equal_nan=True):
+        return last
+    out = _evaluated(inputs, wind)
+    _LAST[:] = [weakref.ref(inputs), wind.copy(), out]
+    return out
+
+
+def _evaluated(inputs: GraphInputs, wind: np.ndarray) -> PowerAtEstimates | None:
     stacked = stacked_power(inputs)
     if stacked is None:
         return None
@@ -40,4 +57,4 @@ def power_at_estimates(inputs: GraphInputs, wind: np.ndarray) -> PowerAtEstimate
     moved = block.__class__(W2R, block.rotor_motion - turned, block.v_h, block.p_meas, block.sigma, block.area,
                             block.rho)
     bounds = np.searchsorted(k, np.arange(inputs.n_states + 1))
-    return PowerAtEstimates(evaluate_power(moved, np.zeros(3)), bounds, block.rotor)
+    return PowerAtEstimates(evaluate_power(moved, np.zeros(3)), bounds, block.rotor, k)
