@@ -36,7 +36,8 @@ from factorwind.estimation.measurements import build_inputs, power_filter_delay
 from factorwind.estimation.model_uncertainty import all_considers
 from factorwind.estimation.monitor import Verdict
 from factorwind.estimation.online import Progress, new_fixed_lag_smoother, online_step
-from factorwind.estimation.run import gate_force_bias, power_counts
+from factorwind.estimation.power_at import power_counts
+from factorwind.estimation.run import gate_force_bias
 from factorwind.estimation.sample_window import SampleWindow
 from factorwind.estimation.series import WindSeries
 from factorwind.estimation.solver_errors import graph_error

@@ -10,13 +10,17 @@ per-interval calls' numbers bit for bit.
 from __future__ import annotations
 
 import weakref
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from factors.momentum import NORMAL, VORTEX_RING, WINDMILL
 from factors.power_factor import PowerEvaluation, evaluate_power
 from factorwind.estimation.consistency import stacked_power
 from factorwind.estimation.inputs import GraphInputs
+
+if TYPE_CHECKING:
+    from factorwind.estimation.summary import PowerCounts
 
 
 class PowerAtEstimates(NamedTuple):
@@ -58,3 +62,20 @@ def _evaluated(inputs: GraphInputs, wind: np.ndarray) -> PowerAtEstimates | None
                             block.rho)
     bounds = np.searchsorted(k, np.arange(inputs.n_states + 1))
     return PowerAtEstimates(evaluate_power(moved, np.zeros(3)), bounds, block.rotor, k)
+
+
+def power_counts(inputs: GraphInputs, wind: np.ndarray) -> PowerCounts | None:
+    """:func:`.run.power_counts` (power samples per operating state at the estimate ``wind`` (K,3)) from one
+    evaluation: a vertical-only block's states are judged with the horizontal wind zero, as
+    :func:`factors.power_factor.operating_states` judges them."""
+    from factorwind.estimation.summary import PowerCounts  # summary imports the considers, which import this
+
+    if inputs.counts.power_samples is None:
+        return None
+    vertical_only = np.array([b is not None and not b.horizontal for b in inputs.power])
+    judged = np.array(wind, dtype=float)
+    judged[vertical_only, :2] = 0.0
+    at = power_at_estimates(inputs, judged)
+    st = np.zeros(0, dtype=np.int8) if at is None else at.ev.state
+    return PowerCounts(inputs.counts.power_samples, inputs.counts.power_invalid or 0, int(np.sum(st == NORMAL)),
+                       int(np.sum(st == VORTEX_RING)), int(np.sum(st == WINDMILL)))

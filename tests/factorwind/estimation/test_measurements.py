@@ -57,3 +57,19 @@ def test_the_power_model_at_the_estimates_in_one_call_equals_it_interval_by_inte
         assert np.array_equal(at.ev.state[a:b], state) and np.array_equal(at.rotor[a:b], block.rotor)
         checked += 1
     assert checked > 10
+
+
+@pytest.mark.parametrize("horizontal", [False, True])
+def test_the_power_counts_from_one_evaluation_equal_the_whole_flight_runs(flight, horizontal):
+    from factorwind.estimation.power_at import power_counts
+    from factorwind.estimation.run import power_counts as interval_by_interval
+
+    cfg = CFG.with_settings({"power.horizontal": horizontal})
+    inputs = build_inputs(flight, HEXA, cfg, causal=True)
+    rng = np.random.default_rng(5)
+    # winds that put some samples out of the normal working state
+    wind = np.array([2.0, -1.0, 0.5]) + rng.normal(size=(inputs.n_states, 3)) * np.array([3.0, 3.0, 8.0])
+    wind[2, :2] = np.nan  # a vertical-only block judges its states at zero horizontal wind
+    ours, theirs = power_counts(inputs, wind), interval_by_interval(inputs, wind)
+    assert ours == theirs
+    assert ours.used > 0 and ours.vortex_ring + ours.windmill > 0
