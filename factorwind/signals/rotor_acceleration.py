@@ -15,9 +15,10 @@ import numpy as np
 from factorwind.signals.butterworth import causal_lowpass, zero_phase_lowpass
 
 
-def _segments(t, max_gap):
-    breaks = np.flatnonzero(np.diff(t) > max_gap) + 1
-    return np.split(np.arange(len(t)), breaks)
+def _segments(t, max_gap) -> list[slice]:
+    """The gap-free runs of ``t`` as slices (views of the signals, not copies)."""
+    edges = [0, *(np.flatnonzero(np.diff(t) > max_gap) + 1).tolist(), len(t)]
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
 def rotor_acceleration(t, omega, *, causal: bool, cutoff_hz: float = 8.0, max_gap: float = 0.1):
@@ -26,7 +27,7 @@ def rotor_acceleration(t, omega, *, causal: bool, cutoff_hz: float = 8.0, max_ga
     omega = np.asarray(omega, dtype=float)
     out = np.zeros_like(omega)
     for idx in _segments(t, max_gap):
-        if len(idx) < 3:
+        if idx.stop - idx.start < 3:
             continue
         tt, w = t[idx], omega[idx]
         d = np.gradient(w, tt, axis=0) if not causal else np.vstack([np.zeros((1, w.shape[1])),
@@ -35,7 +36,7 @@ def rotor_acceleration(t, omega, *, causal: bool, cutoff_hz: float = 8.0, max_ga
         wn = min(cutoff_hz / (fs / 2), 0.99)
         if causal:
             out[idx] = causal_lowpass(d, wn)
-        elif len(idx) > 15:
+        elif idx.stop - idx.start > 15:
             out[idx] = zero_phase_lowpass(d, wn)
         else:
             out[idx] = d
@@ -67,7 +68,7 @@ def lowpass(t, x, *, causal: bool, cutoff_hz: float, max_gap: float = 0.1):
     x = np.asarray(x, dtype=float)
     out = x.copy()
     for idx in _segments(t, max_gap):
-        if len(idx) < 16:
+        if idx.stop - idx.start < 16:
             continue
         fs = 1.0 / np.median(np.diff(t[idx]))
         wn = cutoff_hz / (fs / 2)
