@@ -10,6 +10,8 @@ never rings into its neighbours.  The filters are :mod:`.butterworth`'s (scipy.s
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from factorwind.signals.butterworth import causal_lowpass, zero_phase_lowpass
@@ -43,11 +45,13 @@ def rotor_acceleration(t, omega, *, causal: bool, cutoff_hz: float = 8.0, max_ga
     return out
 
 
+@functools.lru_cache(maxsize=64)
 def derivative_noise_gain(sample_rate_hz: float, cutoff_hz: float, *, causal: bool) -> float:
     """Standard deviation of ϖ̇ per unit white speed noise (1/s), for the filter above.
 
     Evaluated numerically on the filter's impulse response so that the noise
-    model and the filter cannot drift apart.
+    model and the filter cannot drift apart (once per rate and cutoff: a flight read in windows asks again
+    for every block).
     """
     rng = np.random.default_rng(0)
     n = 20000
