@@ -23,7 +23,7 @@ from factors.momentum import NORMAL
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.drag_models import DRAG_MODELS
 from factorwind.estimation.inputs import GraphInputs
-from factorwind.estimation.power_at import power_at_estimates
+from factorwind.estimation.power_at import runs
 
 if TYPE_CHECKING:
     from factorwind.vehicle import Vehicle
@@ -100,24 +100,22 @@ def vertical(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: Estima
     if common_gain_sigma is not None:
         sigma_g = max(sigma_g, common_gain_sigma)
     out = np.zeros((len(wind), 3, 3))
-    at = power_at_estimates(inputs, wind)  # power_model per interval, at the estimate, in one call
-    if at is None:
-        return out, sigma_g
-    K, k = len(wind), at.interval
-    used = (at.ev.state == NORMAL) & np.all(np.isfinite(wind), axis=1)[k]
-    ku = k[used]
-
-    def per_interval(x: np.ndarray) -> np.ndarray:
-        return np.bincount(ku, weights=x[used], minlength=K)
-
-    slope = per_interval(at.ev.J[:, 2])
-    on = (np.bincount(ku, minlength=K) > 0) & (np.abs(slope) >= 1e-9)
-    safe = np.where(on, slope, 1.0)
-    extra = (per_interval(at.ev.p) / safe * sigma_g) ** 2
+    finite = np.all(np.isfinite(wind), axis=1)
     vertical_only = np.array([b is not None and not b.horizontal for b in inputs.power])
-    h = -np.stack([per_interval(at.ev.J[:, 0]), per_interval(at.ev.J[:, 1])], axis=1) / safe[:, None]
-    extra += np.where(vertical_only, np.einsum("ki,kij,kj->k", h, cov[:, :2, :2], h), 0.0)
-    out[:, 2, 2] = np.where(on, extra, 0.0)
+    for at in runs(inputs, wind):  # power_model per interval, at the estimate, a run of intervals per call
+        n = len(at.bounds) - 1
+        rows = slice(at.start, at.start + n)
+        used = (at.ev.state == NORMAL) & finite[at.interval]
+        ku = at.interval[used] - at.start
+        # per interval, over its normal-state samples: Σ∂P/∂w (one sum per column) and ΣP
+        sums = [np.bincount(ku, weights=x[used], minlength=n) for x in (*at.ev.J.T, at.ev.p)]
+        slope = sums[2]
+        on = (np.bincount(ku, minlength=n) > 0) & (np.abs(slope) >= 1e-9)
+        safe = np.where(on, slope, 1.0)
+        extra = (sums[3] / safe * sigma_g) ** 2
+        h = -np.stack(sums[:2], axis=1) / safe[:, None]
+        extra += np.where(vertical_only[rows], np.einsum("ki,kij,kj->k", h, cov[rows, :2, :2], h), 0.0)
+        out[rows, 2, 2] = np.where(on, extra, 0.0)
     return out, sigma_g
 
 

@@ -28,8 +28,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from factors.momentum import NORMAL
+from factorwind.estimation import power_at
 from factorwind.estimation.consistency import Track, track_at
-from factorwind.estimation.power_at import power_at_estimates
 from factorwind.estimation.symbols import POWER_GAIN
 
 if TYPE_CHECKING:
@@ -43,30 +43,34 @@ def _power_sums(builder: GraphBuilder, wind: np.ndarray, track: Track, intervals
     """Per interval of ``intervals`` and rotor: Σ g P_model and Σ P_meas (W) over the normal-state samples."""
     n = builder.n
     model, meas = np.zeros((len(intervals), n)), np.zeros((len(intervals), n))
-    at = power_at_estimates(builder.inputs, wind)  # the model at each interval's estimate, in one call
-    if at is None or at.rotor is None:
-        return model, meas
-    rows = [(row, int(k)) for row, k in enumerate(intervals) if builder.inputs.power[k] is not None]
-    if not rows:
-        return model, meas
-    # the samples of ``intervals``, in their order; each sample's row and its (operating-state) use there
-    take = np.concatenate([np.arange(at.bounds[k], at.bounds[k + 1]) for _, k in rows])
-    row_of = np.concatenate([np.full(at.bounds[k + 1] - at.bounds[k], row) for row, k in rows])
-    p = at.ev.p[take]
-    if builder.chains.power_gain:
-        gain = np.ones((len(intervals), n))
-        for row, k in rows:
-            g = track_at(track, k).get(POWER_GAIN.key(int(builder.epoch[k])))
-            if g is not None:
-                gain[row] = g
-        p = p * gain[row_of, at.rotor[take]]
-    use = at.ev.state[take] == NORMAL
-    cell = (row_of * n + at.rotor[take])[use]
-    # a bincount sums in sample order, as np.add.at does per interval (the same numbers)
-    size = len(intervals) * n
-    meas_all = np.concatenate([builder.inputs.power[k].p_meas for _, k in rows])
-    return (np.bincount(cell, weights=p[use], minlength=size).reshape(len(intervals), n),
-            np.bincount(cell, weights=meas_all[use], minlength=size).reshape(len(intervals), n))
+    power = builder.inputs.power
+    rows = [(row, int(k)) for row, k in enumerate(intervals) if power[k] is not None and power[k].rotor is not None]
+    chunk = power_at.CHUNK
+    for c in sorted({k // chunk for _, k in rows}):  # the model at each interval's estimate, a run per call
+        at = power_at.power_at_estimates(builder.inputs, wind, c * chunk,
+                                         min(builder.inputs.n_states, (c + 1) * chunk))
+        assert at is not None and at.rotor is not None  # the intervals have power samples with rotors
+        mine = [(row, k - at.start) for row, k in rows if k // chunk == c]
+        # the samples of these intervals, in their order; each sample's row
+        take = np.concatenate([np.arange(at.bounds[j], at.bounds[j + 1]) for _, j in mine])
+        row_of = np.concatenate([np.full(at.bounds[j + 1] - at.bounds[j], row) for row, j in mine])
+        p = at.ev.p[take]
+        if builder.chains.power_gain:
+            gain = np.ones((len(intervals), n))
+            for row, j in mine:
+                g = track_at(track, at.start + j).get(POWER_GAIN.key(int(builder.epoch[at.start + j])))
+                if g is not None:
+                    gain[row] = g
+            p = p * gain[row_of, at.rotor[take]]
+        use = at.ev.state[take] == NORMAL
+        cell = (row_of * n + at.rotor[take])[use]
+        meas_all = np.concatenate([power[at.start + j].p_meas for _, j in mine])
+        # a bincount sums in sample order, as np.add.at does per interval (the same numbers); rows of other
+        # runs are zero here
+        size = len(intervals) * n
+        model += np.bincount(cell, weights=p[use], minlength=size).reshape(len(intervals), n)
+        meas += np.bincount(cell, weights=meas_all[use], minlength=size).reshape(len(intervals), n)
+    return model, meas
 
 
 def _runs(on: np.ndarray) -> list[tuple[int, int]]:

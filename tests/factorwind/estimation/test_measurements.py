@@ -73,3 +73,26 @@ def test_the_power_counts_from_one_evaluation_equal_the_whole_flight_runs(flight
     ours, theirs = power_counts(inputs, wind), interval_by_interval(inputs, wind)
     assert ours == theirs
     assert ours.used > 0 and ours.vortex_ring + ours.windmill > 0
+
+
+def test_a_long_input_is_evaluated_a_run_of_intervals_at_a_time_with_the_same_results(flight, monkeypatch):
+    from factorwind.estimation import power_at
+    from factorwind.estimation.consider import vertical
+    from factorwind.estimation.graph import GraphBuilder
+    from factorwind.estimation.rotor_reference import power_sums
+
+    inputs = build_inputs(flight, HEXA, CFG, causal=True)
+    rng = np.random.default_rng(7)
+    wind = np.array([2.0, -1.0, 0.5]) + rng.normal(size=(inputs.n_states, 3))
+    cov = np.tile(np.eye(3) * 0.1, (inputs.n_states, 1, 1))
+    builder = GraphBuilder(inputs, CFG, HEXA)
+    whole = (vertical(wind, cov, inputs, CFG, HEXA)[0], power_sums(builder, wind, {}),
+             power_at.power_counts(inputs, wind))
+    monkeypatch.setattr(power_at, "CHUNK", 7)  # 40 intervals: six runs and a short one
+    runs = (vertical(wind, cov, inputs, CFG, HEXA)[0], power_sums(builder, wind, {}),
+            power_at.power_counts(inputs, wind))
+    assert np.array_equal(whole[0], runs[0]) and whole[0].any()
+    assert all(np.array_equal(a, b) for a, b in zip(whole[1], runs[1], strict=True)) and whole[1][0].any()
+    assert whole[2] == runs[2]
+    with pytest.raises(ValueError, match="at most 7"):
+        power_at.power_at_estimates(inputs, wind)
