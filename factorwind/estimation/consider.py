@@ -13,17 +13,17 @@ the σ it considered; nothing here changes its inputs.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from factors.drag_factor import drag_residual
 from factors.momentum import NORMAL
-from factors.power_factor import power_model
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.drag_models import DRAG_MODELS
 from factorwind.estimation.inputs import GraphInputs
+from factorwind.estimation.power_at import runs
 
 if TYPE_CHECKING:
     from factorwind.vehicle import Vehicle
@@ -100,19 +100,22 @@ def vertical(wind: np.ndarray, cov: np.ndarray, inputs: GraphInputs, cfg: Estima
     if common_gain_sigma is not None:
         sigma_g = max(sigma_g, common_gain_sigma)
     out = np.zeros((len(wind), 3, 3))
-    for k, block in enumerate(inputs.power):
-        if block is None or not np.all(np.isfinite(wind[k])):
-            continue
-        p, J, state = power_model(replace(block, horizontal=True), wind[k])  # the full Jacobian, at the estimate
-        used = state == NORMAL
-        slope = float(np.sum(J[used, 2]))
-        if not used.any() or abs(slope) < 1e-9:
-            continue
-        extra = (float(np.sum(p[used])) / slope * sigma_g) ** 2
-        if not block.horizontal:
-            a = -np.sum(J[used, :2], axis=0) / slope
-            extra += float(a @ cov[k, :2, :2] @ a)
-        out[k, 2, 2] = extra
+    finite = np.all(np.isfinite(wind), axis=1)
+    vertical_only = np.array([b is not None and not b.horizontal for b in inputs.power])
+    for at in runs(inputs, wind):  # power_model per interval, at the estimate, a run of intervals per call
+        n = len(at.bounds) - 1
+        rows = slice(at.start, at.start + n)
+        used = (at.ev.state == NORMAL) & finite[at.interval]
+        ku = at.interval[used] - at.start
+        # per interval, over its normal-state samples: Σ∂P/∂w (one sum per column) and ΣP
+        sums = [np.bincount(ku, weights=x[used], minlength=n) for x in (*at.ev.J.T, at.ev.p)]
+        slope = sums[2]
+        on = (np.bincount(ku, minlength=n) > 0) & (np.abs(slope) >= 1e-9)
+        safe = np.where(on, slope, 1.0)
+        extra = (sums[3] / safe * sigma_g) ** 2
+        h = -np.stack(sums[:2], axis=1) / safe[:, None]
+        extra += np.where(vertical_only[rows], np.einsum("ki,kij,kj->k", h, cov[rows, :2, :2], h), 0.0)
+        out[rows, 2, 2] = np.where(on, extra, 0.0)
     return out, sigma_g
 
 
