@@ -134,6 +134,26 @@ def drag_residual_with_parameters(wind: np.ndarray, bias: np.ndarray, scale: np.
     return r, J, Jp
 
 
+def drag_jacobians(wind: np.ndarray, scale: np.ndarray, quad_coef: np.ndarray, A: np.ndarray, b: np.ndarray,
+                   force_obs: np.ndarray, R_bn: np.ndarray, velocity_ned: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """∂r/∂wind (n,3,3) and ∂r/∂[scale, quad_coef] (n,3,6) of :func:`drag_residual_with_parameters` (zero bias)
+    for n intervals at once: ``wind``, ``b``, ``force_obs``, ``velocity_ned`` (n,3), ``A``, ``R_bn`` (n,3,3);
+    the same compiled arithmetic as the per-interval call, so the same numbers."""
+    n = len(wind)
+    J, Jp = np.empty((n, 3, 3)), np.zeros((n, 3, 6))
+    _drag_jacobians_kernel(np.asarray(wind, float), np.asarray(scale, float), np.asarray(quad_coef, float),
+                           np.asarray(A, float), np.asarray(b, float), np.asarray(force_obs, float),
+                           np.asarray(R_bn, float), np.asarray(velocity_ned, float), J, Jp)
+    return J, Jp
+
+
+@njit(cache=True)
+def _drag_jacobians_kernel(wind, s, c, A, b, u, R, vel, J, Jp):
+    bias, r = np.zeros(3), np.empty(3)
+    for k in range(wind.shape[0]):
+        _drag_kernel(wind[k], bias, s, c, A[k], b[k], u[k], R[k], vel[k], r, J[k], Jp[k])
+
+
 @njit(cache=True)
 def _drag_kernel(wind, bias, s, c, A, b, u, R, vel, r, J, Jp):
     # the same model as quadratic_drag / quadratic_drag_jacobian, compiled for the factor's hot path

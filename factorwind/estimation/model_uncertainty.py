@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from factors.drag_factor import drag_residual_with_parameters
+from factors.drag_factor import drag_jacobians
 from factorwind.estimation.config import EstimatorConfig
 from factorwind.estimation.consider import ConsiderSigmas, add_considers, over_gaps
 from factorwind.estimation.drag_models import DRAG_MODELS
@@ -101,13 +101,21 @@ def drag_parameter_covariance(wind: np.ndarray, inputs: GraphInputs, vehicle: Ve
     scale = np.ones(3) if scale is None else np.asarray(scale, dtype=float)
     quad = vehicle.quadratic_drag_coefficient if quad is None else np.asarray(quad, dtype=float)
     force = d.force if d.force is not None else np.zeros((K, 3))
-    for k in np.flatnonzero(d.ok):
-        if not np.all(np.isfinite(wind[k])):
-            continue
-        _, J, Jp = drag_residual_with_parameters(wind[k], np.zeros(3), scale, quad, d.A[k], d.b[k], force[k],
-                                                 d.R_bn[k], d.velocity[k])
+    ks = np.flatnonzero(d.ok & np.all(np.isfinite(wind), axis=1))
+    J, Jp = drag_jacobians(wind[ks], scale, quad, d.A[ks], d.b[ks], force[ks], d.R_bn[ks], d.velocity[ks])
+    try:  # one stacked solve: LAPACK's gesv per interval, as a per-interval np.linalg.solve runs it
+        M = np.linalg.solve(J, Jp)
+    except np.linalg.LinAlgError:  # a singular interval fails the whole stack: solve one by one, skip those
+        return _one_by_one(out, ks, J, Jp, cov_theta)
+    out[ks] = M @ cov_theta @ M.transpose(0, 2, 1)
+    return out
+
+
+def _one_by_one(out: np.ndarray, ks: np.ndarray, J: np.ndarray, Jp: np.ndarray, cov_theta: np.ndarray) -> np.ndarray:
+    """``out`` with M Σ Mᵀ (M = J⁻¹ Jp) at the intervals ``ks`` whose J is regular (zero at the others)."""
+    for i, k in enumerate(ks):
         try:
-            M = np.linalg.solve(J, Jp)
+            M = np.linalg.solve(J[i], Jp[i])
         except np.linalg.LinAlgError:
             continue
         out[k] = M @ cov_theta @ M.T

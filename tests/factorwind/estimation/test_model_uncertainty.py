@@ -148,3 +148,51 @@ def test_the_model_uncertainty_stays_over_a_gap(draggy, method):
     last_before = np.flatnonzero(s.t < 9.8)[-1]
     inside = (s.t > 10.5) & (s.t < 12.5)
     assert np.min(s.sigma[inside, 0]) >= 0.9 * s.sigma[last_before, 0] > 0.5
+
+
+def _per_interval_reference(wind, d, vehicle, cov_theta, scale):
+    """The drag parameters' wind covariance solved one interval at a time (what the stacked solve must give)."""
+    from factors.drag_factor import drag_residual_with_parameters
+
+    out = np.zeros((len(wind), 3, 3))
+    for k in np.flatnonzero(d.ok):
+        if not np.all(np.isfinite(wind[k])):
+            continue
+        _, J, Jp = drag_residual_with_parameters(wind[k], np.zeros(3), scale, vehicle.quadratic_drag_coefficient,
+                                                 d.A[k], d.b[k], d.force[k], d.R_bn[k], d.velocity[k])
+        try:
+            M = np.linalg.solve(J, Jp)
+        except np.linalg.LinAlgError:
+            continue
+        out[k] = M @ cov_theta @ M.T
+    return out
+
+
+@pytest.mark.parametrize("singular", [False, True])
+def test_the_stacked_drag_parameter_covariance_equals_the_per_interval_solves_bit_for_bit(singular):
+    from types import SimpleNamespace
+
+    from scipy.spatial.transform import Rotation
+
+    from factorwind.estimation.model_uncertainty import drag_parameter_covariance
+
+    rng, K = np.random.default_rng(3), 200
+    d = SimpleNamespace(A=-0.5 * np.eye(3) - 0.3 * np.abs(rng.normal(size=(K, 3, 3))), b=rng.normal(size=(K, 3)),
+                        force=rng.normal(size=(K, 3)), R_bn=Rotation.random(K, random_state=4).as_matrix(),
+                        velocity=5 * rng.normal(size=(K, 3)), ok=rng.random(K) > 0.1)
+    vehicle = SimpleNamespace(quadratic_drag_coefficient=np.array([0.0, 0.0, 0.0]) if singular else
+                              np.array([0.01, 0.012, 0.03]))
+    wind = 3 * rng.normal(size=(K, 3))
+    wind[7] = np.nan  # an interval without an estimate is left at zero
+    if singular:  # without quadratic drag J = s ⊙ A: a zero row makes that interval's J singular
+        d.A[11, 1] = 0.0
+        d.ok[11] = True
+    cov = np.diag([0.09] * 3 + [1e-4] * 3)
+    cov[0, 4] = cov[4, 0] = 2e-4
+    scale = np.array([1.1, 0.9, 1.0])
+    got = drag_parameter_covariance(wind, SimpleNamespace(drag=d), vehicle, cov, scale=scale)
+    want = _per_interval_reference(wind, d, vehicle, cov, scale)
+    assert np.array_equal(got, want)
+    assert np.all(got[7] == 0) and np.any(got != 0)
+    if singular:
+        assert np.all(got[11] == 0)
