@@ -30,7 +30,7 @@ import gtsam
 import numpy as np
 
 from factors.momentum import NORMAL
-from factors.power_factor import PowerBlock, evaluate_power, whitened_residual
+from factors.power_factor import PowerBlock, whitened_residual
 from factorwind.estimation.symbols import CONTACT, DRAG_PARAMETERS, FORCE_BIAS, POWER_GAIN, WIND
 
 if TYPE_CHECKING:
@@ -66,7 +66,11 @@ def track_at(track: Track, k: int) -> dict[int, np.ndarray]:
 
 def _power_rows(builder: GraphBuilder, wind: np.ndarray, track: Track, n: int):
     """Σ e² and counts (K, n) of the rotors' whitened power residuals at ``wind``, without Huber weights, over the
-    samples in the normal working state there; all blocks evaluated in one call of the power model."""
+    samples in the normal working state there: the power model from :func:`.power_at.runs`, the evaluation the
+    considers and the rotors' reference sums share (each interval's wind folded in as the factor's kernel sums it,
+    so the residuals are the factors' own)."""
+    from factorwind.estimation.power_at import runs  # power_at imports stacked_power from here
+
     K = builder.inputs.n_states
     sums, counts = np.zeros((K, n)), np.zeros((K, n))
     stacked = stacked_power(builder.inputs)
@@ -74,22 +78,21 @@ def _power_rows(builder: GraphBuilder, wind: np.ndarray, track: Track, n: int):
         return sums, counts
     if builder.chains.power_gain:  # per-epoch gains from the track: the blocks one by one
         return _power_rows_with_gain(builder, wind, track, sums, counts)
-    block, k = stacked
-    w = wind[k]
-    # the air-relative motion at each sample's own wind: the model then runs once, at zero wind
-    moved = replace(block, rotor_motion=block.rotor_motion - (block.world_to_rotor @ w[:, :, None])[:, :, 0],
-                    horizontal=True)
-    ev = evaluate_power(moved, np.zeros(3))
-    sigma = block.sigma
-    if block.sigma_rest is not None:  # the split σ at unit gain, as the factor evaluates it
-        assert block.speed_meas is not None and block.vh_speed is not None
-        sigma = np.hypot(block.sigma_rest, block.speed_meas - ev.dp_dvh * block.vh_speed)
-    e2 = ((ev.p - block.p_meas) / sigma) ** 2
-    use = ev.state == NORMAL
-    rotor = np.zeros(len(block), dtype=int) if block.rotor is None else block.rotor
-    cell = (k * n + rotor)[use]
-    return (np.bincount(cell, weights=e2[use], minlength=K * n).reshape(K, n),
-            np.bincount(cell, minlength=K * n).reshape(K, n).astype(float))
+    block, k_all = stacked
+    for at in runs(builder.inputs, wind):
+        first = int(np.searchsorted(k_all, at.start))
+        run = slice(first, first + len(at.interval))
+        sigma = block.sigma[run]
+        if block.sigma_rest is not None:  # the split σ at unit gain, as the factor evaluates it
+            assert block.speed_meas is not None and block.vh_speed is not None
+            sigma = np.hypot(block.sigma_rest[run], block.speed_meas[run] - at.ev.dp_dvh * block.vh_speed[run])
+        e2 = ((at.ev.p - block.p_meas[run]) / sigma) ** 2
+        use = at.ev.state == NORMAL
+        rotor = np.zeros(len(e2), dtype=int) if at.rotor is None else at.rotor
+        cell = (at.interval * n + rotor)[use]
+        sums += np.bincount(cell, weights=e2[use], minlength=K * n).reshape(K, n)
+        counts += np.bincount(cell, minlength=K * n).reshape(K, n)
+    return sums, counts
 
 
 def _power_rows_with_gain(builder: GraphBuilder, wind: np.ndarray, track: Track, sums: np.ndarray,
