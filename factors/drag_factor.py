@@ -33,10 +33,13 @@ def linear_factor(key: int, A: np.ndarray, b: np.ndarray, sigmas: np.ndarray) ->
     return gtsam.LinearContainerFactor(jf, zero)
 
 
+_EYE3 = np.eye(3)  # the force bias's block of every drag factor (GTSAM copies it)
+
+
 def linear_factor_with_bias(key: int, bias_key: int, A: np.ndarray, b: np.ndarray,
                             sigmas: np.ndarray) -> gtsam.LinearContainerFactor:
     """Factor ½‖(A W + B − b)/σ‖² on a wind and a force-bias variable (3-vectors; linear, C++)."""
-    jf = gtsam.JacobianFactor(key, np.asarray(A, float), bias_key, np.eye(3), np.asarray(b, float),
+    jf = gtsam.JacobianFactor(key, np.asarray(A, float), bias_key, _EYE3, np.asarray(b, float),
                               gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, float)))
     zero = gtsam.Values()
     zero.insert(key, np.zeros(3))

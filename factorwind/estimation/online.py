@@ -79,7 +79,8 @@ def _kept_in_window(smoother: gtsam.IncrementalFixedLagSmoother, builder: GraphB
     whose epoch fits in the window keeps its own stamp (and the estimate stays what it was).
     """
     floor = now - builder.cfg.solver.lag + 0.5 / builder.cfg.state_rate
-    used = {key for f in factors for key in f.keys() if key not in new and chain_of(key) is not WIND}
+    # each key judged once: the wind keys recur in most of a state's factors
+    used = {key for key in {key for f in factors for key in f.keys()}.difference(new) if chain_of(key) is not WIND}
     if not used:
         return {}
     stamps = smoother.timestamps()
