@@ -450,10 +450,14 @@ def freeze_states(block: PowerBlock, wind: np.ndarray) -> OperatingPoint:
     off; the estimators judge it at a reference estimate (the previous state
     online, the previous solution offline) and keep it while they iterate.
     """
-    wind = np.asarray(wind, dtype=float)
-    ref = None if block.horizontal else wind[:2].copy()
-    ev = evaluate_power(block, wind, horizontal_ref=ref)
-    return OperatingPoint(active=ev.state == NORMAL, horizontal_ref=ref, v_i=ev.v_i)
+    # evaluate_power's numbers with a vertical-only block's horizontal reference its own wind's, without the
+    # Jacobian's masking and the wind's rebuilding that the operating point does not need (once per state online)
+    wind = np.array(wind, dtype=float)
+    m = len(block)
+    v_i, p, J, state, dp_dvh = np.zeros(m), np.empty(m), np.empty((m, 3)), np.empty(m, dtype=np.int8), np.empty(m)
+    _power_kernel(block.world_to_rotor, block.rotor_motion, block.v_h, block.area, block.rho, v_i, wind, p, J, state,
+                  dp_dvh)
+    return OperatingPoint(state == NORMAL, None if block.horizontal else wind[:2].copy(), v_i)
 
 
 def operating_states(block: PowerBlock, wind: np.ndarray) -> np.ndarray:

@@ -165,3 +165,22 @@ def test_the_huber_correction_covers_the_power_gains():
     assert 0 < beyond.sum() < len(block)
     np.testing.assert_allclose(G, -(1 - NEWTON_KEPT) * A[beyond].T @ A[beyond], rtol=1e-12,
                                atol=1e-12 * np.abs(A.T @ A).max())
+
+
+@pytest.mark.parametrize("variant", range(4))
+def test_the_operating_point_is_the_power_models_states_at_the_reference_bit_for_bit(variant):
+    from factors.momentum import NORMAL
+    from factors.power_factor import evaluate_power
+
+    block = _variants()[variant]
+    for wind in ([0.0, 0, 0], [3.0, -1.5, 0.8], [2.0, 1.0, -9.0], [-6.0, 2.0, 12.0]):
+        wind = np.array(wind)
+        ref = None if block.horizontal else wind[:2].copy()
+        ev = evaluate_power(block, wind, horizontal_ref=ref)
+        op = freeze_states(block, wind)
+        np.testing.assert_array_equal(op.active, ev.state == NORMAL)
+        np.testing.assert_array_equal(op.v_i, ev.v_i)
+        assert (op.horizontal_ref is None) == block.horizontal
+        if ref is not None:
+            np.testing.assert_array_equal(op.horizontal_ref, ref)
+    assert not freeze_states(block, np.array([2.0, 1.0, -9.0])).active.all()  # the climb leaves the normal state
