@@ -66,10 +66,11 @@ def gauss_newton(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int
     """
     error = graph.error(values)
     iterations, last_step, radius = 0, 0.0 if newton_first else np.inf, np.inf
+    winds = wind_keys(K)
     while iterations < max_iterations:
         iterations += 1
         delta = _step(graph, values, K, curvature, merit, newton=last_step < NEWTON_FROM)
-        max_step = max(np.max(np.abs(delta.at(WIND.key(k)))) for k in range(K))
+        max_step = float(np.max(np.abs(delta.vector(winds))))  # the winds' steps in one call, not K
         # after a step the line search had to halve, at most twice that step (m/s): where the walk's loss is
         # linear on both sides of an interval with little data, Newton's step runs far past the next threshold,
         # and halving it from 1 again costs passes
@@ -119,8 +120,7 @@ def _step(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, curva
     linear = graph.linearize(values)
     if not newton:
         return linear.optimize()
-    extra = [] if curvature is None else curvature.corrections(np.array([values.atVector(WIND.key(k))
-                                                                          for k in range(K)]))
+    extra = [] if curvature is None else curvature.corrections(wind_values(values, K))
     if merit is not None:
         extra += [_hessian_factor(keys, G) for keys, G in merit.corrections]
     if not extra:
@@ -136,6 +136,20 @@ def _step(graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, K: int, curva
     if not np.isfinite(delta.vector()).all():
         return linear.optimize()
     return delta
+
+
+def wind_keys(K: int) -> list[int]:
+    """The keys of wind states 0 … K−1."""
+    return [WIND.key(k) for k in range(K)]
+
+
+def wind_values(values: gtsam.Values, K: int) -> np.ndarray:
+    """The winds of states 0 … K−1 in ``values`` (K, 3) NED m/s, in one call (``values`` holds no other
+    wind keys: the whole-flight graph's)."""
+    wind = gtsam.utilities.extractVectors(values, WIND.char)
+    if wind.shape != (K, 3):
+        raise ValueError(f"expected the winds of {K} states, got an array of shape {wind.shape}")
+    return wind
 
 
 def _hessian_factor(keys: list[int], G: np.ndarray) -> gtsam.HessianFactor:
@@ -179,9 +193,10 @@ class _FlightGraph:
         reference moved.
         """
         changed, moved = 0, 0.0
+        wind = wind_values(values, len(self.operating))
         for k, slot in self.power_slots.items():
             old = self.operating[k]
-            new = self.builder.operating_point(k, values.atVector(WIND.key(k)))
+            new = self.builder.operating_point(k, wind[k])
             assert old is not None and new is not None  # every slot holds a power block
             changed += int(np.sum(old.active != new.active))
             if old.horizontal_ref is not None:
@@ -224,7 +239,7 @@ def smooth(builder: GraphBuilder, progress: Progress | None = None, held: dict |
         changed, moved = flight.refreeze(values, graphs)
         if changed == 0 and moved < 0.01:
             break
-    wind = np.array([values.atVector(WIND.key(k)) for k in range(K)])
+    wind = wind_values(values, K)
     marginals = gtsam.Marginals(graph.linearize(values), values)
     cov = np.array([marginals.marginalCovariance(WIND.key(k)) for k in range(K)])
     calib = calibration_states(builder.chains, builder.cfg, builder.vehicle, values.atVector,
