@@ -39,6 +39,9 @@ class WalkCurvature:
         self._b: list[int] = []
         self._sigma: list[np.ndarray] = []
         self._k: list[float] = []
+        self._key_a: list[int] = []
+        self._key_b: list[int] = []
+        self._arrays: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self._a)
@@ -53,8 +56,11 @@ class WalkCurvature:
         huber = noise.robust()
         if not isinstance(huber, gtsam.noiseModel.mEstimator.Huber):
             return
-        if list(factor.keys()) != [WIND.key(k_a), WIND.key(k_b)]:
+        keys = [WIND.key(k_a), WIND.key(k_b)]
+        if list(factor.keys()) != keys:
             return
+        self._key_a.append(keys[0])
+        self._key_b.append(keys[1])
         self._a.append(k_a)
         self._b.append(k_b)
         self._sigma.append(np.asarray(noise.noise().sigmas(), dtype=float))
@@ -64,14 +70,18 @@ class WalkCurvature:
         """Hessian factors (zero gradient) for the walk factors in their linear part at ``wind`` (K, 3) NED m/s."""
         if not self._a:
             return []
-        a, b = np.asarray(self._a), np.asarray(self._b)
-        sigma, k = np.asarray(self._sigma), np.asarray(self._k)
+        if self._arrays is None or len(self._arrays[0]) != len(self._a):  # factors added since the last call
+            self._arrays = (np.asarray(self._a), np.asarray(self._b), np.asarray(self._sigma), np.asarray(self._k))
+        a, b, sigma, k = self._arrays
         e = (wind[b] - wind[a]) / sigma
         r = np.linalg.norm(e, axis=1)
-        out = []
+        beyond = np.nonzero(r > k)[0]
+        if not len(beyond):
+            return []
+        e, r, sigma, k = e[beyond], r[beyond], sigma[beyond], k[beyond]
+        v = e / (r[:, None] * sigma)  # Jᵀu per variable, up to sign: J = [−diag(1/σ), diag(1/σ)]
+        G = (-(1.0 - BETA) * (k / r))[:, None, None] * (v[:, :, None] * v[:, None, :])
         zero = np.zeros(3)
-        for i in np.nonzero(r > k)[0]:
-            v = e[i] / (r[i] * sigma[i])  # Jᵀu per variable, up to sign: J = [−diag(1/σ), diag(1/σ)]
-            G = -(1.0 - BETA) * (k[i] / r[i]) * np.outer(v, v)
-            out.append(gtsam.HessianFactor(WIND.key(int(a[i])), WIND.key(int(b[i])), G, -G, zero, G, zero, 0.0))
-        return out
+        key_a, key_b = self._key_a, self._key_b
+        return [gtsam.HessianFactor(key_a[i], key_b[i], g, -g, zero, g, zero, 0.0)
+                for i, g in zip(beyond, G, strict=True)]

@@ -86,3 +86,31 @@ def test_gauss_newton_converges_in_a_handful_of_steps_to_the_same_solution():
     assert n <= 12 and 3 * n < n_ref  # linear convergence without the exact curvature
     np.testing.assert_allclose(wind_of(got, K), wind_of(reference, K), atol=1e-6)
     assert graph.error(got) <= graph.error(reference) + 1e-9
+
+
+def test_the_corrections_are_the_per_factor_formula_bit_for_bit():
+    """The vectorised corrections hold −(1 − β) (k / r) v vᵀ, v = e / (r σ), for each walk factor beyond its
+    threshold, on its two wind keys, with the signs [G, −G; −G, G]; the others give none."""
+    K = 30
+    graph, values, curvature = gust_chain(K)
+    wind = wind_of(values, K) + np.array([3.0, -1.0, 0.5]) * (np.arange(K) >= K // 2)[:, None]
+    got = curvature.corrections(wind)
+    expected = []
+    for i in range(graph.size()):
+        f = graph.at(i)
+        if not isinstance(f, gtsam.BetweenFactorVector):
+            continue
+        noise = f.noiseModel()
+        sigma, k = noise.noise().sigmas(), noise.robust().weight(1e6) * 1e6
+        a, b = f.keys()
+        e = (wind[gtsam.Symbol(b).index()] - wind[gtsam.Symbol(a).index()]) / sigma
+        r = np.linalg.norm(e)
+        if r > k:
+            v = e / (r * sigma)
+            expected.append(([a, b], -(1.0 - walk_curvature.BETA) * (k / r) * np.outer(v, v)))
+    assert len(got) == len(expected) > 0
+    for factor, (keys, G) in zip(got, expected, strict=True):
+        assert list(factor.keys()) == keys
+        info = factor.information()
+        assert np.array_equal(info, np.block([[G, -G], [-G, G]]))
+        assert not np.any(factor.linearTerm())
