@@ -198,9 +198,9 @@ class _FlightGraph:
             old = self.operating[k]
             new = self.builder.operating_point(k, wind[k])
             assert old is not None and new is not None  # every slot holds a power block
-            changed += int(np.sum(old.active != new.active))
+            changed += int(np.count_nonzero(old.active != new.active))
             if old.horizontal_ref is not None:
-                moved = max(moved, float(np.max(np.abs(new.horizontal_ref - old.horizontal_ref))))
+                moved = max(moved, float(np.abs(new.horizontal_ref - old.horizontal_ref).max()))
             self.operating[k] = new
             factor = self.builder.power_factor(k, new, anchored_error=self.merit)
             for g in graphs:
