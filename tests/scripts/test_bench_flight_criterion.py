@@ -1,24 +1,8 @@
 """scripts/bench_flight_criterion.py: the per-flight criterion, honest correlated draws and what is measured on them."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
+import bench_flight_criterion as bench
 import numpy as np
 import pytest
-
-SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
-
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(name, module)
-    spec.loader.exec_module(module)
-    return module
-
-
-bench = _load("bench_flight_criterion")
 
 
 def test_judge_counts_coverage_and_nees_against_known_errors():

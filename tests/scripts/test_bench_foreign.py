@@ -1,9 +1,7 @@
 """scripts/bench_foreign.py: its drag fit, the WindUKF refit and the WindUKF's body → NED wind, on known answers."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
+import bench_foreign as bench
+import foreign_rotorpy as fr
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -11,20 +9,6 @@ from scipy.spatial.transform import Rotation
 from factorwind.flightlog import Esc, Flight, Imu, Pose, Wind
 from factorwind.signals.wrench import control_wrench
 from factorwind.vehicle import vehicle_from_toml
-
-SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
-
-
-def _load(name):
-    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault(name, module)
-    spec.loader.exec_module(module)
-    return module
-
-
-bench = _load("bench_foreign")
-fr = sys.modules["foreign_rotorpy"]
 
 PARAMS = {"mass": 0.5, "Ixx": 3.65e-3, "Iyy": 3.68e-3, "Izz": 7.03e-3, "Ixy": 0.0, "Iyz": 0.0, "Ixz": 0.0,
           "num_rotors": 4, "rotor_radius": 0.1,

@@ -1,9 +1,6 @@
 """scripts/foreign_rotorpy.py: RotorPy's frames, vehicle and flights converted to factorwind's (NED / FRD)."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
+import foreign_rotorpy as fr
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -12,19 +9,7 @@ from factorwind.flightlog import read_flight
 from factorwind.signals.wrench import control_wrench
 from factorwind.vehicle import vehicle_from_toml
 
-SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
 G = 9.81
-
-
-def _module():
-    spec = importlib.util.spec_from_file_location("foreign_rotorpy", SCRIPTS / "foreign_rotorpy.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("foreign_rotorpy", module)
-    spec.loader.exec_module(module)
-    return module
-
-
-fr = _module()
 
 
 def _rotorpy_quat(yaw=0.0, pitch=0.0, roll=0.0):
