@@ -17,7 +17,7 @@ import numpy as np
 from factorwind.errors import EstimationError
 from factorwind.estimation.inputs import DragInputs, GraphInputs
 from factorwind.signals.interpolation import gap_mask, pose_at
-from factorwind.signals.products import matvec, times_transposed
+from factorwind.signals.products import drag_model_sums
 from factorwind.signals.wrench import thrust_and_speed_sum
 
 if TYPE_CHECKING:
@@ -74,9 +74,8 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
     thrust_t = flight.esc.t if flight.esc is not None else flight.collective_thrust.t  # type: ignore[union-attr]
     esc_ok = gap_mask(thrust_t, src_t, max_gap=0.1)
     ok = pose.valid & esc_ok & np.all(np.isfinite(src_force), axis=1)
-    Kj = w_sum[:, None, None] * times_transposed(vehicle.drag.linear, pose.R_bn)  # D Σϖ Rᵀ
-    cj = matvec(Kj, pose.velocity)
-    k = inputs.interval_of(src_t)[ok]
+    k_all = inputs.interval_of(src_t)
+    k = k_all[ok]
     counts = np.bincount(k, minlength=n_states).astype(float)
     has = counts > 0
     safe = np.maximum(counts, 1.0)
@@ -87,7 +86,10 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
         out = np.stack([np.bincount(k, weights=flat[:, c], minlength=n_states) for c in range(flat.shape[1])], axis=1)
         return out.reshape((n_states,) + x.shape[1:]) / safe.reshape((-1,) + (1,) * (x.ndim - 1))
 
-    u, Kbar, cbar = mean(src_force), mean(Kj), mean(cj)
+    # the means of the force, of K = D Σϖ Rᵀ and of c = K ṙ: one compiled pass, the same sums as mean()'s bincounts
+    sum_u, sum_K, sum_c = drag_model_sums(vehicle.drag.linear, pose.R_bn, w_sum, pose.velocity, src_force, ok, k_all,
+                                          n_states)
+    u, Kbar, cbar = sum_u / safe[:, None], sum_K / safe[:, None, None], sum_c / safe[:, None]
     sigma = np.sqrt(
         (f_per_sample_sigma / np.sqrt(safe)[:, None]) ** 2
         + _thrust_sigma(inputs, thrust_t, vehicle, cfg) ** 2

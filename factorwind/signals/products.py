@@ -9,6 +9,7 @@ to einsum's).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def _sum3(x0: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
@@ -33,3 +34,37 @@ def matvec(K: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(N,3) K_n v_n for ``K`` (N,3,3) and ``v`` (N,3): ``einsum("nij,nj->ni", K, v)``."""
     K, v = np.asarray(K, dtype=float), np.asarray(v, dtype=float)
     return _sum3(*(K[:, :, j] * v[:, None, j] for j in range(3)))
+
+
+@njit(cache=True)
+def _drag_sums_kernel(D, R, w_sum, velocity, force, ok, k, sum_force, sum_K, sum_c):  # pragma: no cover - compiled
+    for n in range(R.shape[0]):
+        if not ok[n]:
+            continue
+        s = k[n]
+        for a in range(3):
+            # times_transposed's (x₀ + x₂) + x₁, then the Σϖ factor, as the elementwise form computes them
+            r0 = w_sum[n] * ((D[a, 0] * R[n, 0, 0] + D[a, 2] * R[n, 0, 2]) + D[a, 1] * R[n, 0, 1])
+            r1 = w_sum[n] * ((D[a, 0] * R[n, 1, 0] + D[a, 2] * R[n, 1, 2]) + D[a, 1] * R[n, 1, 1])
+            r2 = w_sum[n] * ((D[a, 0] * R[n, 2, 0] + D[a, 2] * R[n, 2, 2]) + D[a, 1] * R[n, 2, 1])
+            sum_K[s, a, 0] += r0
+            sum_K[s, a, 1] += r1
+            sum_K[s, a, 2] += r2
+            sum_c[s, a] += (r0 * velocity[n, 0] + r2 * velocity[n, 2]) + r1 * velocity[n, 1]
+            sum_force[s, a] += force[n, a]
+
+
+def drag_model_sums(D: np.ndarray, R: np.ndarray, w_sum: np.ndarray, velocity: np.ndarray, force: np.ndarray,
+                    ok: np.ndarray, k: np.ndarray, n_states: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-interval sums over the samples where ``ok`` (N,) of the observed ``force`` (N,3), K = Σϖ D Rᵀ and
+    c = K v: ((K,3), (K,3,3), (K,3)), in one compiled pass over the samples.
+
+    ``D`` (3,3) the linear drag matrix, ``R`` (N,3,3) body → NED, ``w_sum`` (N,) Σϖ rad/s, ``velocity`` (N,3)
+    NED m/s, ``k`` (N,) each sample's interval in [0, ``n_states``) (read only where ``ok``).  The products are
+    :func:`times_transposed`'s and :func:`matvec`'s and each sum adds the samples in their order from zero, as
+    ``np.bincount`` does, so the numbers are those of the elementwise products summed per column by bincount.
+    """
+    sums = np.zeros((n_states, 3)), np.zeros((n_states, 3, 3)), np.zeros((n_states, 3))
+    f64 = [np.ascontiguousarray(x, dtype=float) for x in (D, R, w_sum, velocity, force)]
+    _drag_sums_kernel(*f64, np.ascontiguousarray(ok, dtype=np.bool_), np.ascontiguousarray(k, dtype=np.int64), *sums)
+    return sums
