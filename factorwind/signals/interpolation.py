@@ -1,6 +1,6 @@
 """The pose at other sensors' times: linear for vectors, slerp for attitude.
 
-Pure numpy (no scipy): the estimator's whole process imports what it runs, and the attitude is
+numpy and one compiled loop (no scipy): the estimator's whole process imports what it runs, and the attitude is
 interpolated only at the requested times, not over every pose sample.
 """
 
@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 
 class PoseAt(NamedTuple):
@@ -77,19 +78,41 @@ def slerp_matrices(t_src: np.ndarray, q: np.ndarray, t: np.ndarray) -> np.ndarra
     interpolation of the quaternions ``q`` (M,4) [w, x, y, z] at ``t_src`` (M,) s along the shorter arc.
 
     The relative rotation of each pair of source samples is taken once per pair, not once per requested
-    time (the sensors' times are several per pose sample)."""
+    time (the sensors' times are several per pose sample); the sines and cosines are numpy's, the products
+    after them one compiled pass per sample in the numpy form's order (the same numbers)."""
     q = np.asarray(q, dtype=float)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
     j = np.clip(np.searchsorted(t_src, t) - 1, 0, len(t_src) - 2)  # t in (t_src[j], t_src[j+1]]
-    rel_all, s_all, angle_all = _relative_rotations(q)
-    rel, s, angle = rel_all[j], s_all[j], angle_all[j]
-    q0 = q[j]
+    rel, s, angle = _relative_rotations(q)
     alpha = (t - t_src[j]) / (t_src[j + 1] - t_src[j])
-    half = 0.5 * alpha * angle
-    # sin(α θ/2) / sin(θ/2) times the axis' sin(θ/2)-scaled components; α for a vanishing angle
-    scale = np.where(s > 1e-12, np.sin(half) / np.where(s > 1e-12, s, 1.0), alpha)
-    step = np.concatenate([np.cos(half)[:, None], rel[:, 1:] * scale[:, None]], axis=1)
-    return quaternion_matrices(_quat_multiply(q0, step))
+    half = 0.5 * alpha * angle[j]
+    out = np.empty((len(j), 3, 3))
+    _slerp_kernel(q, rel, s, j, alpha, np.sin(half), np.cos(half), out)
+    return out
+
+
+@njit(cache=True)
+def _slerp_kernel(q, rel, s, j, alpha, sin_half, cos_half, out):  # pragma: no cover - compiled
+    """q_j ⊗ [cos(αθ/2), sin(αθ/2) axis] as a matrix per sample: _quat_multiply's and quaternion_matrices'
+    expressions term for term (α itself for a vanishing angle)."""
+    for n in range(len(j)):
+        jj = j[n]
+        scale = sin_half[n] / s[jj] if s[jj] > 1e-12 else alpha[n]
+        aw, ax, ay, az = q[jj, 0], q[jj, 1], q[jj, 2], q[jj, 3]
+        bw, bx, by, bz = cos_half[n], rel[jj, 1] * scale, rel[jj, 2] * scale, rel[jj, 3] * scale
+        w = aw * bw - ax * bx - ay * by - az * bz
+        x = aw * bx + ax * bw + ay * bz - az * by
+        y = aw * by - ax * bz + ay * bw + az * bx
+        z = aw * bz + ax * by - ay * bx + az * bw
+        out[n, 0, 0] = w * w + x * x - y * y - z * z
+        out[n, 0, 1] = 2 * (x * y - z * w)
+        out[n, 0, 2] = 2 * (x * z + y * w)
+        out[n, 1, 0] = 2 * (x * y + z * w)
+        out[n, 1, 1] = w * w - x * x + y * y - z * z
+        out[n, 1, 2] = 2 * (y * z - x * w)
+        out[n, 2, 0] = 2 * (x * z - y * w)
+        out[n, 2, 1] = 2 * (y * z + x * w)
+        out[n, 2, 2] = w * w - x * x - y * y + z * z
 
 
 def pose_at(pose, t, *, gyro_t=None, gyro=None, max_gap=0.1) -> PoseAt:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from factorwind.signals.interpolation import pose_at
+from factorwind.signals.interpolation import pose_at, quaternion_matrices, slerp_matrices
 from factorwind.signals.rotor_acceleration import derivative_noise_gain, rotor_acceleration
 from factorwind.signals.wrench import control_wrench, external_force_observer, external_torque_observer
 from factorwind.vehicle import bundled_vehicle
@@ -21,6 +21,41 @@ def test_pose_interpolation_slerps_attitude_and_marks_gaps():
     np.testing.assert_allclose(got[:2], [0.05, 0.15], atol=1e-12)
     np.testing.assert_allclose(p.position[0], [0.005, 0.01, 0.0])
     assert p.valid.tolist() == [True, True, False, True]
+
+
+def _numpy_slerp(t_src, q, t):
+    """The numpy form the compiled slerp replaced: its numbers are the reference, bit for bit."""
+    def mul(a, b):
+        aw, ax, ay, az = np.moveaxis(a, -1, 0)
+        bw, bx, by, bz = np.moveaxis(b, -1, 0)
+        return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                         aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    j = np.clip(np.searchsorted(t_src, t) - 1, 0, len(t_src) - 2)
+    rel = mul(q[:-1] * [1.0, -1.0, -1.0, -1.0], q[1:])
+    rel *= np.where(rel[:, :1] < 0, -1.0, 1.0)
+    s = np.linalg.norm(rel[:, 1:], axis=1)
+    rel, s, angle = rel[j], s[j], (2.0 * np.arctan2(s, rel[:, 0]))[j]
+    alpha = (t - t_src[j]) / (t_src[j + 1] - t_src[j])
+    half = 0.5 * alpha * angle
+    scale = np.where(s > 1e-12, np.sin(half) / np.where(s > 1e-12, s, 1.0), alpha)
+    step = np.concatenate([np.cos(half)[:, None], rel[:, 1:] * scale[:, None]], axis=1)
+    return quaternion_matrices(mul(q[j], step))
+
+
+def test_the_compiled_slerp_gives_the_numpy_forms_numbers():
+    rng = np.random.default_rng(5)
+    t_src = np.cumsum(rng.uniform(0.005, 0.015, 400))
+    q = rng.normal(size=(400, 4)) * [1.0, 0.05, 0.05, 0.3] + [3.0, 0, 0, 0]  # small steps, not unit length
+    q[::7] *= -1  # sign flips: the shorter arc
+    q[100:110] = q[100]  # no rotation between samples: the vanishing-angle branch
+    t = np.sort(rng.uniform(t_src[0], t_src[-1], 5000))
+    t[:3] = t_src[0], t_src[-1], t_src[105]
+    ours = slerp_matrices(t_src, q, t)
+    assert np.array_equal(ours, _numpy_slerp(t_src, q, t))
+    np.testing.assert_allclose(np.einsum("nij,nkj->nik", ours, ours), np.broadcast_to(np.eye(3), ours.shape),
+                               atol=1e-14)
 
 
 def test_rotor_acceleration_tracks_a_ramp_and_filters_noise():
