@@ -1,11 +1,11 @@
-"""Per-sample 3×3 products of the input building, as elementwise numpy (about twice as fast as ``np.einsum``).
+"""Per-sample 3×3 products of the input building, as elementwise numpy or compiled loops (faster than ``np.einsum``).
 
 Each sum over the shared index j = 0, 1, 2 is taken as (x₀ + x₂) + x₁, the order in which ``np.einsum``'s
 length-3 contractions add their products, so that these give einsum's numbers (the estimator's inputs stay
 what they were, bit for bit on the numpy this was measured with; ``tests/factorwind/signals`` holds them
-to einsum's).
+to einsum's).  The compiled loops (no fast-math: no reordering, no fused multiply-adds) write each
+product once instead of making an (N, ...) temporary per term.
 """
-
 from __future__ import annotations
 
 import numpy as np
@@ -20,8 +20,20 @@ def _sum3(x0: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
 def rotated_frames(A: np.ndarray, R: np.ndarray) -> np.ndarray:
     """(N, n, 3, 3) A_k R_nᵀ for every sample n of ``R`` (N,3,3) and matrix k of ``A`` (n,3,3):
     ``einsum("kij,nlj->nkil", A, R)`` (world → rotor frames from body → rotor ``A`` and body → NED ``R``)."""
-    A, R = np.asarray(A, dtype=float), np.asarray(R, dtype=float)
-    return _sum3(*(A[None, :, :, None, j] * R[:, None, None, :, j] for j in range(3)))
+    A, R = np.ascontiguousarray(A, dtype=float), np.ascontiguousarray(R, dtype=float)
+    out = np.empty((len(R), len(A), 3, 3))
+    _rotated_frames_kernel(A, R, out)
+    return out
+
+
+@njit(cache=True)
+def _rotated_frames_kernel(A, R, out):  # pragma: no cover - compiled
+    """The (N, n, 3, 3) products of rotated_frames without its four (N, n, 3, 3) temporaries, in its order."""
+    for n in range(R.shape[0]):
+        for k in range(A.shape[0]):
+            for i in range(3):
+                for m in range(3):
+                    out[n, k, i, m] = (A[k, i, 0] * R[n, m, 0] + A[k, i, 2] * R[n, m, 2]) + A[k, i, 1] * R[n, m, 1]
 
 
 def times_transposed(D: np.ndarray, R: np.ndarray) -> np.ndarray:
