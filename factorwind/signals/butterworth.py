@@ -10,6 +10,8 @@ to scipy's results.  Signals are (N, ...) arrays filtered along axis 0 (time).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numba import njit
 
@@ -37,6 +39,14 @@ def steady_state(b: np.ndarray, a: np.ndarray) -> np.ndarray:
     """(2,) initial state of the direct form II transposed filter (b, a) for a unit step's steady state."""
     i_minus_a = np.eye(2) - np.array([[-a[1], -a[2]], [1.0, 0.0]]).T
     return np.linalg.solve(i_minus_a, b[1:] - a[1:] * b[0])
+
+
+@functools.lru_cache(maxsize=64)
+def _design(wn: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(b, a, steady state) of :func:`butter2` at ``wn``, designed once per cutoff (every lowpass of every block
+    asks again); the arrays are shared between calls and not to be written."""
+    b, a = butter2(wn)
+    return b, a, steady_state(b, a)
 
 
 @njit(cache=True)
@@ -67,9 +77,8 @@ def _section_kernel(sos, x, z0, z1, reverse):
 
 def causal_lowpass(x: np.ndarray, wn: float) -> np.ndarray:
     """Forward-only filtering of ``x`` (N, ...) along axis 0, started in steady state at ``x[0]``."""
-    b, a = butter2(wn)
+    b, a, zi = _design(wn)
     flat = np.ascontiguousarray(x, dtype=float).reshape(len(x), -1)
-    zi = steady_state(b, a)
     out = np.empty_like(flat)
     _causal_kernel(b, a, flat, zi[0] * flat[0], zi[1] * flat[0], out)
     return out.reshape(np.shape(x))
@@ -77,14 +86,13 @@ def causal_lowpass(x: np.ndarray, wn: float) -> np.ndarray:
 
 def zero_phase_lowpass(x: np.ndarray, wn: float) -> np.ndarray:
     """Forward–backward filtering of ``x`` (N, ...) along axis 0 (N > 9), as ``sosfiltfilt``."""
-    b, a = butter2(wn)
+    b, a, zi = _design(wn)
     sos = np.concatenate([b, a])
     flat = np.ascontiguousarray(x, dtype=float).reshape(len(x), -1)
     edge = 9  # 3 (2 n_sections + 1) with one section whose b2 and a2 are not zero
     if len(flat) <= edge:
         raise ValueError(f"zero-phase filtering needs more than {edge} samples, got {len(flat)}")
     ext = np.concatenate([2 * flat[:1] - flat[edge:0:-1], flat, 2 * flat[-1:] - flat[-2:-(edge + 2):-1]])
-    zi = steady_state(b, a)
     _section_kernel(sos, ext, zi[0] * ext[0], zi[1] * ext[0], False)
     _section_kernel(sos, ext, zi[0] * ext[-1], zi[1] * ext[-1], True)
     return ext[edge:-edge].reshape(np.shape(x))
