@@ -16,7 +16,7 @@ import numpy as np
 
 from factorwind.errors import EstimationError
 from factorwind.estimation.inputs import DragInputs, GraphInputs
-from factorwind.signals.interpolation import gap_mask, pose_at
+from factorwind.signals.interpolation import attitude_velocity_at, gap_mask
 from factorwind.signals.products import drag_model_sums
 from factorwind.signals.wrench import thrust_and_speed_sum
 
@@ -70,10 +70,10 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
     if cal is not None and cal.force_bias is not None:
         src_force = src_force - cal.force_bias
     assert flight.pose is not None and (flight.esc is not None or flight.collective_thrust is not None)
-    pose = pose_at(flight.pose, src_t, gyro_t=None, gyro=None)
+    R_bn, velocity, pose_ok = attitude_velocity_at(flight.pose, src_t)
     thrust_t = flight.esc.t if flight.esc is not None else flight.collective_thrust.t  # type: ignore[union-attr]
     esc_ok = gap_mask(thrust_t, src_t, max_gap=0.1)
-    ok = pose.valid & esc_ok & np.all(np.isfinite(src_force), axis=1)
+    ok = pose_ok & esc_ok & np.all(np.isfinite(src_force), axis=1)
     k_all = inputs.interval_of(src_t)
     k = k_all[ok]
     counts = np.bincount(k, minlength=n_states).astype(float)
@@ -87,7 +87,7 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
         return out.reshape((n_states,) + x.shape[1:]) / safe.reshape((-1,) + (1,) * (x.ndim - 1))
 
     # the means of the force, of K = D Σϖ Rᵀ and of c = K ṙ: one compiled pass, the same sums as mean()'s bincounts
-    sum_u, sum_K, sum_c = drag_model_sums(vehicle.drag.linear, pose.R_bn, w_sum, pose.velocity, src_force, ok, k_all,
+    sum_u, sum_K, sum_c = drag_model_sums(vehicle.drag.linear, R_bn, w_sum, velocity, src_force, ok, k_all,
                                           n_states)
     u, Kbar, cbar = sum_u / safe[:, None], sum_K / safe[:, None, None], sum_c / safe[:, None]
     sigma = np.sqrt(
@@ -96,9 +96,9 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
         + np.asarray(cfg.drag.sigma) ** 2
         + (cfg.drag.sigma_rel * np.abs(u)) ** 2
     )
-    mid = pose_at(flight.pose, inputs.t_mid)
+    mid_R, mid_velocity, mid_ok = attitude_velocity_at(flight.pose, inputs.t_mid)
     inputs.drag = DragInputs(
-        A=-Kbar, b=u - cbar, sigma=sigma, ok=has & mid.valid, R_bn=mid.R_bn, velocity=mid.velocity,
+        A=-Kbar, b=u - cbar, sigma=sigma, ok=has & mid_ok, R_bn=mid_R, velocity=mid_velocity,
         accel_xy=u[:, :2] / vehicle.mass, accel_sigma=sigma[:, :2] / vehicle.mass, force=u,
     )
     if cfg.drag.model == "rbf":  # the inverse model's airspeeds are inputs, not a residual the graph evaluates
@@ -109,4 +109,4 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
         inputs.drag.rbf_airspeed = cal.rbf.predict(u / np.maximum(w_mean, 1.0)[:, None] * 1e3)
         inputs.drag.rbf_sigma = np.asarray(cal.rbf_sigma if cal.rbf_sigma is not None else [0.3, 0.3, 0.5])
     inputs.counts.drag_samples = int(ok.sum())
-    inputs.counts.drag_intervals = int((has & mid.valid).sum())
+    inputs.counts.drag_intervals = int((has & mid_ok).sum())

@@ -33,8 +33,14 @@ def _interp_columns(t_src, values, t):
 def gap_mask(t_src, t, max_gap):
     """True where ``t`` falls inside [t_src[0], t_src[-1]] and not inside an interval longer than ``max_gap`` s."""
     t_src = np.asarray(t_src)
+    return _gap_mask_after(t_src, t, np.searchsorted(t_src, t), max_gap)
+
+
+def _gap_mask_after(t_src, t, after, max_gap):
+    """gap_mask with ``after`` = np.searchsorted(t_src, t) given; wherever ``t`` is inside, that of ``t`` clipped
+    to [t_src[0], t_src[-1]] is the same, so the attitude's search serves here too."""
     inside = (t >= t_src[0]) & (t <= t_src[-1])
-    j = np.clip(np.searchsorted(t_src, t), 1, len(t_src) - 1)
+    j = np.clip(after, 1, len(t_src) - 1)
     return inside & ((t_src[j] - t_src[j - 1]) <= max_gap)
 
 
@@ -80,9 +86,14 @@ def slerp_matrices(t_src: np.ndarray, q: np.ndarray, t: np.ndarray) -> np.ndarra
     The relative rotation of each pair of source samples is taken once per pair, not once per requested
     time (the sensors' times are several per pose sample); the sines and cosines are numpy's, the products
     after them one compiled pass per sample in the numpy form's order (the same numbers)."""
+    return _slerp_after(t_src, q, t, np.searchsorted(t_src, t))
+
+
+def _slerp_after(t_src, q, t, after):
+    """slerp_matrices with ``after`` = np.searchsorted(t_src, t) given."""
     q = np.asarray(q, dtype=float)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    j = np.clip(np.searchsorted(t_src, t) - 1, 0, len(t_src) - 2)  # t in (t_src[j], t_src[j+1]]
+    j = np.clip(after - 1, 0, len(t_src) - 2)  # t in (t_src[j], t_src[j+1]]
     rel, s, angle = _relative_rotations(q)
     alpha = (t - t_src[j]) / (t_src[j + 1] - t_src[j])
     half = 0.5 * alpha * angle[j]
@@ -115,6 +126,16 @@ def _slerp_kernel(q, rel, s, j, alpha, sin_half, cos_half, out):  # pragma: no c
         out[n, 2, 2] = w * w - x * x - y * y + z * z
 
 
+def attitude_velocity_at(pose, t, *, max_gap=0.1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(R_bn (N,3,3) body → NED, velocity (N,3) NED m/s, valid (N,)) of a flight-log ``Pose`` at times ``t``:
+    :func:`pose_at`'s, without the position and body rate the drag inputs do not read."""
+    t = np.asarray(t, dtype=float)
+    tc = np.clip(t, pose.t[0], pose.t[-1])
+    after = np.searchsorted(pose.t, tc)
+    return (_slerp_after(pose.t, pose.orientation, tc, after), _interp_columns(pose.t, pose.velocity, tc),
+            _gap_mask_after(pose.t, t, after, max_gap))
+
+
 def pose_at(pose, t, *, gyro_t=None, gyro=None, max_gap=0.1) -> PoseAt:
     """Interpolate a flight-log ``Pose`` to times ``t`` (s, same clock).
 
@@ -125,18 +146,13 @@ def pose_at(pose, t, *, gyro_t=None, gyro=None, max_gap=0.1) -> PoseAt:
     ``max_gap`` seconds from pose data are marked invalid.
     """
     t = np.asarray(t, dtype=float)
+    R_bn, velocity, valid = attitude_velocity_at(pose, t, max_gap=max_gap)  # orientation is [w, x, y, z]
     tc = np.clip(t, pose.t[0], pose.t[-1])
-    R_bn = slerp_matrices(pose.t, pose.orientation, tc)  # orientation is [w, x, y, z]
     if pose.angular_velocity is not None:
         omega = _interp_columns(pose.t, pose.angular_velocity, tc)
     elif gyro is not None:
         omega = _interp_columns(gyro_t, gyro, np.clip(t, gyro_t[0], gyro_t[-1]))
     else:
         omega = np.zeros((len(t), 3))
-    return PoseAt(
-        position=_interp_columns(pose.t, pose.position, tc),
-        velocity=_interp_columns(pose.t, pose.velocity, tc),
-        R_bn=R_bn,
-        omega_body=omega,
-        valid=gap_mask(pose.t, t, max_gap),
-    )
+    return PoseAt(position=_interp_columns(pose.t, pose.position, tc), velocity=velocity, R_bn=R_bn,
+                  omega_body=omega, valid=valid)

@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from factorwind.signals.interpolation import pose_at, quaternion_matrices, slerp_matrices
+from factorwind.signals.interpolation import (
+    attitude_velocity_at,
+    gap_mask,
+    pose_at,
+    quaternion_matrices,
+    slerp_matrices,
+)
 from factorwind.signals.rotor_acceleration import derivative_noise_gain, rotor_acceleration
 from factorwind.signals.wrench import control_wrench, external_force_observer, external_torque_observer
 from factorwind.vehicle import bundled_vehicle
@@ -21,6 +27,19 @@ def test_pose_interpolation_slerps_attitude_and_marks_gaps():
     np.testing.assert_allclose(got[:2], [0.05, 0.15], atol=1e-12)
     np.testing.assert_allclose(p.position[0], [0.005, 0.01, 0.0])
     assert p.valid.tolist() == [True, True, False, True]
+
+
+def test_the_attitude_and_velocity_alone_are_pose_ats_and_its_gaps_gap_masks():
+    t = np.array([0.0, 0.01, 0.02, 0.5, 0.51])
+    q = Rotation.from_euler("z", np.array([0.0, 0.1, 0.2, 0.3, 0.4])[:, None]).as_quat(scalar_first=True)
+    pose = SimpleNamespace(t=t, position=np.c_[t, 2 * t, 0 * t], velocity=np.c_[t, -t, t * t], orientation=q,
+                           angular_velocity=None)
+    at = np.array([-0.1, 0.0, 0.005, 0.02, 0.3, 0.505, 0.51, 0.7])  # outside, on samples, in the gap
+    R, v, ok = attitude_velocity_at(pose, at)
+    full = pose_at(pose, at)
+    assert np.array_equal(R, full.R_bn) and np.array_equal(v, full.velocity) and np.array_equal(ok, full.valid)
+    assert ok.tolist() == gap_mask(t, at, 0.1).tolist() == [False, True, True, True, False, True, True, False]
+    assert np.array_equal(R, slerp_matrices(t, q, np.clip(at, 0.0, 0.51)))
 
 
 def _numpy_slerp(t_src, q, t):
