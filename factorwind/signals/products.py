@@ -77,8 +77,9 @@ def drag_model_sums(D: np.ndarray, R: np.ndarray, w_sum: np.ndarray, velocity: n
     ``np.bincount`` does, so the numbers are those of the elementwise products summed per column by bincount.
     """
     sums = np.zeros((n_states, 3)), np.zeros((n_states, 3, 3)), np.zeros((n_states, 3))
-    f64 = [np.ascontiguousarray(x, dtype=float) for x in (D, R, w_sum, velocity, force)]
-    _drag_sums_kernel(*f64, np.ascontiguousarray(ok, dtype=np.bool_), np.ascontiguousarray(k, dtype=np.int64), *sums)
+    D, R, w_sum, velocity, force = (np.ascontiguousarray(x, dtype=float) for x in (D, R, w_sum, velocity, force))
+    _drag_sums_kernel(D, R, w_sum, velocity, force, np.ascontiguousarray(ok, dtype=np.bool_),
+                      np.ascontiguousarray(k, dtype=np.int64), sums[0], sums[1], sums[2])
     return sums
 
 
@@ -106,7 +107,8 @@ def rotor_motion(R: np.ndarray, velocity: np.ndarray, omega: np.ndarray, positio
 
     ``R`` (N,3,3) body → NED, ``velocity`` (N,3) NED m/s, ``omega`` (N,3) body FRD rad/s, ``positions`` (n,3)
     FRD m, ``body_to_rotor`` (n,3,3)."""
-    f64 = [np.ascontiguousarray(x, dtype=float) for x in (R, velocity, omega, positions, body_to_rotor)]
-    out = np.empty((len(f64[0]), len(f64[3]), 3))
-    _rotor_motion_kernel(*f64, out)
+    R, velocity, omega, positions, body_to_rotor = (np.ascontiguousarray(x, dtype=float)
+                                                    for x in (R, velocity, omega, positions, body_to_rotor))
+    out = np.empty((len(R), len(positions), 3))
+    _rotor_motion_kernel(R, velocity, omega, positions, body_to_rotor, out)
     return out
