@@ -16,7 +16,7 @@ import numpy as np
 
 from factorwind.errors import EstimationError
 from factorwind.estimation.inputs import DragInputs, GraphInputs
-from factorwind.signals.interpolation import attitude_velocity_at, gap_mask
+from factorwind.signals.interpolation import PoseTrack, attitude_velocity_at, gap_mask
 from factorwind.signals.products import drag_model_sums
 from factorwind.signals.wrench import thrust_and_speed_sum
 
@@ -62,15 +62,15 @@ def _thrust_sigma(inputs: GraphInputs, thrust_t: np.ndarray, vehicle, cfg) -> np
 
 
 def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: EstimatorConfig,
-               cal: Calibration | None) -> None:
-    """Fill ``inputs.drag`` and the drag counts."""
+               cal: Calibration | None, *, track: PoseTrack | None = None) -> None:
+    """Fill ``inputs.drag`` and the drag counts (``track``: the pose's, when the power inputs share it)."""
     n_states = inputs.n_states
     src_t, src_force, w_sum, f_per_sample_sigma, thrust_source = _observed_force(flight, vehicle, cfg, inputs)
     inputs.counts.thrust_source = thrust_source
     if cal is not None and cal.force_bias is not None:
         src_force = src_force - cal.force_bias
     assert flight.pose is not None and (flight.esc is not None or flight.collective_thrust is not None)
-    R_bn, velocity, pose_ok = attitude_velocity_at(flight.pose, src_t)
+    R_bn, velocity, pose_ok = attitude_velocity_at(flight.pose, src_t, track=track)
     thrust_t = flight.esc.t if flight.esc is not None else flight.collective_thrust.t  # type: ignore[union-attr]
     esc_ok = gap_mask(thrust_t, src_t, max_gap=0.1)
     ok = pose_ok & esc_ok & np.all(np.isfinite(src_force), axis=1)
@@ -96,7 +96,7 @@ def build_drag(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Estim
         + np.asarray(cfg.drag.sigma) ** 2
         + (cfg.drag.sigma_rel * np.abs(u)) ** 2
     )
-    mid_R, mid_velocity, mid_ok = attitude_velocity_at(flight.pose, inputs.t_mid)
+    mid_R, mid_velocity, mid_ok = attitude_velocity_at(flight.pose, inputs.t_mid, track=track)
     inputs.drag = DragInputs(
         A=-Kbar, b=u - cbar, sigma=sigma, ok=has & mid_ok, R_bn=mid_R, velocity=mid_velocity,
         accel_xy=u[:, :2] / vehicle.mass, accel_sigma=sigma[:, :2] / vehicle.mass, force=u,

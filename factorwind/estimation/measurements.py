@@ -22,6 +22,7 @@ from factorwind.errors import EstimationError
 from factorwind.estimation.drag_inputs import build_drag
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.estimation.power_inputs import build_power, power_filter_delay
+from factorwind.signals.interpolation import pose_track
 
 if TYPE_CHECKING:
     from factorwind.calibration.model import Calibration
@@ -99,8 +100,9 @@ def build_inputs(flight: Flight, vehicle: Vehicle, config: EstimatorConfig, *, c
     inputs = GraphInputs(t_start=t0 + dt * np.arange(k0, k0 + n_states), dt=dt,
                          origin=None if block is None else (t0, k0, bool(block[3])))
     inputs.power = [None] * n_states
+    track = pose_track(flight.pose)  # the three pose interpolations below share the pose's relative rotations
     if want_power:
-        build_power(inputs, flight, vehicle, config, causal, calibration)
+        build_power(inputs, flight, vehicle, config, causal, calibration, track=track)
     if want_drag and drag_from is not None and drag_from.drag is not None:
         if not np.array_equal(drag_from.t_start, inputs.t_start):
             raise EstimationError(f"{flight.path}: drag_from: inputs of another grid")
@@ -108,5 +110,5 @@ def build_inputs(flight: Flight, vehicle: Vehicle, config: EstimatorConfig, *, c
         c, d = inputs.counts, drag_from.counts
         c.drag_samples, c.drag_intervals, c.thrust_source = d.drag_samples, d.drag_intervals, d.thrust_source
     elif want_drag:
-        build_drag(inputs, flight, vehicle, config, calibration)
+        build_drag(inputs, flight, vehicle, config, calibration, track=track)
     return inputs

@@ -16,7 +16,7 @@ import numpy as np
 from factors import momentum, motor
 from factors.power_factor import PowerBlock
 from factorwind.estimation.inputs import GraphInputs
-from factorwind.signals.interpolation import gap_mask, pose_at
+from factorwind.signals.interpolation import PoseTrack, gap_mask, pose_at
 from factorwind.signals.products import rotated_frames, rotor_motion
 from factorwind.signals.rotor_acceleration import derivative_noise_gain, lowpass, rotor_acceleration
 
@@ -52,8 +52,9 @@ def measured_power(cur: np.ndarray, w: np.ndarray, w_dot: np.ndarray, vehicle: V
 
 
 def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: EstimatorConfig, causal: bool,
-                cal: Calibration | None) -> None:
-    """Fill ``inputs.power`` (a block or None per interval), ``esc_t``, ``p_meas``, ``power_delay`` and counts."""
+                cal: Calibration | None, *, track: PoseTrack | None = None) -> None:
+    """Fill ``inputs.power`` (a block or None per interval), ``esc_t``, ``p_meas``, ``power_delay`` and counts
+    (``track``: the pose's, when the drag inputs share it)."""
     esc = flight.esc
     assert esc is not None and flight.pose is not None  # checked by build_inputs
     t = esc.t
@@ -78,7 +79,7 @@ def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Esti
     cur = lowpass(t, esc.current, causal=causal, cutoff_hz=pw.esc_cutoff)
     p_meas, fm = measured_power(cur, w, w_dot, vehicle, cal)
     pose = pose_at(flight.pose, t, gyro_t=None if flight.imu is None else flight.imu.t,
-                   gyro=None if flight.imu is None else flight.imu.gyro)
+                   gyro=None if flight.imu is None else flight.imu.gyro, track=track)
     v_h = momentum.hover_induced_velocity(vehicle.diameters, vehicle.c_t, w)
     Rpb = vehicle.body_to_rotor
     motion = rotor_motion(pose.R_bn, pose.velocity, pose.omega_body, vehicle.rotor_positions, Rpb)  # at zero wind
@@ -135,7 +136,11 @@ def _blocks(k: np.ndarray, valid: np.ndarray, per_sample: dict, n_states: int, v
     """
     flat = valid.ravel()
     kk = np.repeat(k, vehicle.n_rotors)[flat]
-    arrays = {name: np.asarray(a).reshape((-1,) + np.shape(a)[2:])[flat] for name, a in per_sample.items()}
+    every = bool(flat.all())  # the usual case: nothing to mask out, the rows as they are (the same numbers)
+    arrays = {}
+    for name, a in per_sample.items():
+        rows = np.asarray(a).reshape((-1,) + np.shape(a)[2:])
+        arrays[name] = rows if every else rows[flat]
     bounds = np.searchsorted(kk, np.arange(n_states + 1))
     horizontal = cfg.power.horizontal or "drag" not in cfg.sources
     out: list = [None] * n_states

@@ -26,6 +26,28 @@ class PoseAt(NamedTuple):
     valid: np.ndarray
 
 
+class PoseTrack(NamedTuple):
+    """What every interpolation of one ``Pose`` shares: its unit quaternions ``q`` (M,4), and per pair of
+    successive samples the relative rotation ``rel`` (M−1,4) on the shorter arc, the norm ``s`` of its vector
+    part and its angle (M−1,) rad.  Made once by :func:`pose_track` for the pose interpolations of one block."""
+
+    q: np.ndarray
+    rel: np.ndarray
+    s: np.ndarray
+    angle: np.ndarray
+
+
+def pose_track(pose) -> PoseTrack:
+    """The :class:`PoseTrack` of a flight-log ``Pose`` (or anything with ``orientation`` (M,4) [w, x, y, z])."""
+    return _track(pose.orientation)
+
+
+def _track(q) -> PoseTrack:
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return PoseTrack(q, *_relative_rotations(q))
+
+
 def _interp_columns(t_src, values, t):
     return np.stack([np.interp(t, t_src, values[:, j]) for j in range(values.shape[1])], axis=1)
 
@@ -86,15 +108,13 @@ def slerp_matrices(t_src: np.ndarray, q: np.ndarray, t: np.ndarray) -> np.ndarra
     The relative rotation of each pair of source samples is taken once per pair, not once per requested
     time (the sensors' times are several per pose sample); the sines and cosines are numpy's, the products
     after them one compiled pass per sample in the numpy form's order (the same numbers)."""
-    return _slerp_after(t_src, q, t, np.searchsorted(t_src, t))
+    return _slerp_after(t_src, _track(q), t, np.searchsorted(t_src, t))
 
 
-def _slerp_after(t_src, q, t, after):
-    """slerp_matrices with ``after`` = np.searchsorted(t_src, t) given."""
-    q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+def _slerp_after(t_src, track: PoseTrack, t, after):
+    """slerp_matrices with the source's ``track`` and ``after`` = np.searchsorted(t_src, t) given."""
+    q, rel, s, angle = track
     j = np.clip(after - 1, 0, len(t_src) - 2)  # t in (t_src[j], t_src[j+1]]
-    rel, s, angle = _relative_rotations(q)
     alpha = (t - t_src[j]) / (t_src[j + 1] - t_src[j])
     half = 0.5 * alpha * angle[j]
     out = np.empty((len(j), 3, 3))
@@ -126,27 +146,31 @@ def _slerp_kernel(q, rel, s, j, alpha, sin_half, cos_half, out):  # pragma: no c
         out[n, 2, 2] = w * w - x * x - y * y + z * z
 
 
-def attitude_velocity_at(pose, t, *, max_gap=0.1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def attitude_velocity_at(pose, t, *, max_gap=0.1, track: PoseTrack | None = None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(R_bn (N,3,3) body → NED, velocity (N,3) NED m/s, valid (N,)) of a flight-log ``Pose`` at times ``t``:
-    :func:`pose_at`'s, without the position and body rate the drag inputs do not read."""
+    :func:`pose_at`'s, without the position and body rate the drag inputs do not read.  ``track``: the pose's
+    :func:`pose_track`, when several interpolations of it share one."""
     t = np.asarray(t, dtype=float)
     tc = np.clip(t, pose.t[0], pose.t[-1])
     after = np.searchsorted(pose.t, tc)
-    return (_slerp_after(pose.t, pose.orientation, tc, after), _interp_columns(pose.t, pose.velocity, tc),
+    track = pose_track(pose) if track is None else track
+    return (_slerp_after(pose.t, track, tc, after), _interp_columns(pose.t, pose.velocity, tc),
             _gap_mask_after(pose.t, t, after, max_gap))
 
 
-def pose_at(pose, t, *, gyro_t=None, gyro=None, max_gap=0.1) -> PoseAt:
+def pose_at(pose, t, *, gyro_t=None, gyro=None, max_gap=0.1, track: PoseTrack | None = None) -> PoseAt:
     """Interpolate a flight-log ``Pose`` to times ``t`` (s, same clock).
 
     Attitude by spherical linear interpolation of the body → NED rotation;
     position and velocity linearly.  The body rate comes from the pose's
     ``angular_velocity`` when the log has it, else from the gyro (``gyro_t``,
     ``gyro`` (M,3) body rad/s), else it is zero.  Samples farther than
-    ``max_gap`` seconds from pose data are marked invalid.
+    ``max_gap`` seconds from pose data are marked invalid.  ``track``: the pose's :func:`pose_track`, when
+    several interpolations of it share one.
     """
     t = np.asarray(t, dtype=float)
-    R_bn, velocity, valid = attitude_velocity_at(pose, t, max_gap=max_gap)  # orientation is [w, x, y, z]
+    R_bn, velocity, valid = attitude_velocity_at(pose, t, max_gap=max_gap, track=track)  # orientation is [w, x, y, z]
     tc = np.clip(t, pose.t[0], pose.t[-1])
     if pose.angular_velocity is not None:
         omega = _interp_columns(pose.t, pose.angular_velocity, tc)
