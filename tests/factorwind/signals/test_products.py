@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from factorwind.signals.products import matvec, rotated_frames, times_transposed
+from factors.kinematics import rotor_air_velocity
+from factorwind.signals.products import drag_model_sums, matvec, rotated_frames, rotor_motion, times_transposed
 
 
 def test_the_products_are_einsums_in_its_summation_order():
@@ -19,3 +20,30 @@ def test_the_products_are_einsums_in_its_summation_order():
             # bit for bit: einsum adds a length-3 contraction as (x0 + x2) + x1 (numpy 2.4); should a numpy
             # add in another order, the estimator's inputs would move by an ulp, which this says
             assert np.array_equal(ours, theirs)
+
+
+def test_the_drag_sums_are_the_elementwise_products_summed_by_bincount():
+    rng = np.random.default_rng(4)
+    n, n_states = 2000, 7
+    D, R = rng.normal(size=(3, 3)), rng.normal(size=(n, 3, 3))
+    w_sum, v, f = rng.uniform(1e3, 4e3, n), rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    k = np.sort(rng.integers(0, n_states - 1, n))  # the last interval gets no sample
+    ok = rng.random(n) > 0.2
+    K = w_sum[:, None, None] * times_transposed(D, R)
+    c = matvec(K, v)
+    sums = drag_model_sums(D, R, w_sum, v, f, ok, np.where(ok, k, -1), n_states)  # k unread where not ok
+    for ours, x in zip(sums, (f, K, c), strict=True):
+        flat = x[ok].reshape(int(ok.sum()), -1)
+        want = np.stack([np.bincount(k[ok], weights=flat[:, j], minlength=n_states) for j in range(flat.shape[1])],
+                        axis=1).reshape((n_states,) + x.shape[1:])
+        assert np.array_equal(ours, want)  # bit for bit: the same products added in the same order
+    assert not sums[1][-1].any()
+
+
+def test_the_rotor_motion_is_rotor_air_velocity_at_zero_wind():
+    rng = np.random.default_rng(6)
+    r, P = rng.normal(0, 0.3, (4, 3)), rng.normal(size=(4, 3, 3))
+    for n in (1, 7, 1001, 6167):
+        R, v, w = rng.normal(size=(n, 3, 3)), rng.normal(0, 5, (n, 3)), rng.normal(0, 2, (n, 3))
+        want = rotor_air_velocity(R, v, np.zeros_like(v), w, r, P)
+        assert np.array_equal(rotor_motion(R, v, w, r, P), want)  # bit for bit (einsum's and np.cross's order)
