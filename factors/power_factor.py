@@ -98,7 +98,7 @@ class FactorHealth:
         self.failures = 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _power_at(j, W2R, motion, v_h, area, rho, v_i, wind, p, J, state, dp_dvh, with_state):
     """Measurement j of :func:`_power_kernel` (also the factor kernel's first half; its state only
     ``with_state``: a frozen operating point does not need it)."""
@@ -202,7 +202,7 @@ def _whitened(block, wind, gain, operating, v_i):
     return e, H, (Hg if gain is not None else None), ev.v_i
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _whiten_at(j, p, J, dp_dvh, p_meas, sigma_fixed, sigma_rest, speed_meas, vh_speed, split, g, active,
                vrs_weight, huber_k, rotor, e, H, Hg, raw, sig, op_w):
     """Measurement j of :func:`_whiten_kernel` (also the factor kernel's second half); ``raw``, ``sig`` and
@@ -261,7 +261,7 @@ class AnchoredMerit:
         self.corrections = []
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _merit_at(raw, sig, op_w, huber_k):
     """√w_op ψ(raw / σ), ψ(e) = sign(e) √(2ρ(e)) with ρ the Huber loss at ``huber_k`` (none if ≤ 0)."""
     e = raw / sig
