@@ -14,10 +14,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from factors import momentum, motor
+from factors.kinematics import rotor_air_velocity
 from factors.power_factor import PowerBlock
 from factorwind.estimation.inputs import GraphInputs
 from factorwind.signals.interpolation import PoseTrack, gap_mask, pose_at
-from factorwind.signals.products import rotated_frames, rotor_motion
+from factorwind.signals.products import rotated_frames
 from factorwind.signals.rotor_acceleration import derivative_noise_gain, lowpass, rotor_acceleration
 
 if TYPE_CHECKING:
@@ -82,7 +83,7 @@ def build_power(inputs: GraphInputs, flight: Flight, vehicle: Vehicle, cfg: Esti
                    gyro=None if flight.imu is None else flight.imu.gyro, track=track)
     v_h = momentum.hover_induced_velocity(vehicle.diameters, vehicle.c_t, w)
     Rpb = vehicle.body_to_rotor
-    motion = rotor_motion(pose.R_bn, pose.velocity, pose.omega_body, vehicle.rotor_positions, Rpb)  # at zero wind
+    motion = rotor_air_velocity(pose.R_bn, pose.velocity, np.zeros(3), pose.omega_body, vehicle.rotor_positions, Rpb)
     W2R = rotated_frames(Rpb, pose.R_bn)
     # The model's kinematic inputs pass the same low-pass as the measured power's: a filtered P_meas
     # against a model that follows every climb and tilt at once leaves residuals correlated with the

@@ -81,34 +81,3 @@ def drag_model_sums(D: np.ndarray, R: np.ndarray, w_sum: np.ndarray, velocity: n
     _drag_sums_kernel(D, R, w_sum, velocity, force, np.ascontiguousarray(ok, dtype=np.bool_),
                       np.ascontiguousarray(k, dtype=np.int64), sums[0], sums[1], sums[2])
     return sums
-
-
-@njit(cache=True)
-def _rotor_motion_kernel(R, v, omega, r, P, out):  # pragma: no cover - compiled
-    for n in range(R.shape[0]):
-        # Rᵀ ṙ: einsum("nji,nj->ni") adds its three terms in order here
-        a0 = (R[n, 0, 0] * v[n, 0] + R[n, 1, 0] * v[n, 1]) + R[n, 2, 0] * v[n, 2]
-        a1 = (R[n, 0, 1] * v[n, 0] + R[n, 1, 1] * v[n, 1]) + R[n, 2, 1] * v[n, 2]
-        a2 = (R[n, 0, 2] * v[n, 0] + R[n, 1, 2] * v[n, 1]) + R[n, 2, 2] * v[n, 2]
-        o0, o1, o2 = omega[n, 0], omega[n, 1], omega[n, 2]
-        for k in range(r.shape[0]):
-            # ω × r_k as np.cross takes it, then R_pb,k (Rᵀ ṙ + ω × r_k) in (x₀ + x₂) + x₁
-            u0 = a0 + (o1 * r[k, 2] - o2 * r[k, 1])
-            u1 = a1 + (o2 * r[k, 0] - o0 * r[k, 2])
-            u2 = a2 + (o0 * r[k, 1] - o1 * r[k, 0])
-            for i in range(3):
-                out[n, k, i] = (P[k, i, 0] * u0 + P[k, i, 2] * u2) + P[k, i, 1] * u1
-
-
-def rotor_motion(R: np.ndarray, velocity: np.ndarray, omega: np.ndarray, positions: np.ndarray,
-                 body_to_rotor: np.ndarray) -> np.ndarray:
-    """(N, n, 3) m/s each rotor's motion in its frame, R_pb,k (Rᵀ ṙ + ω × r_k): ``factors.kinematics``'
-    ``rotor_air_velocity`` at zero wind, its numbers in one compiled pass.
-
-    ``R`` (N,3,3) body → NED, ``velocity`` (N,3) NED m/s, ``omega`` (N,3) body FRD rad/s, ``positions`` (n,3)
-    FRD m, ``body_to_rotor`` (n,3,3)."""
-    R, velocity, omega, positions, body_to_rotor = (np.ascontiguousarray(x, dtype=float)
-                                                    for x in (R, velocity, omega, positions, body_to_rotor))
-    out = np.empty((len(R), len(positions), 3))
-    _rotor_motion_kernel(R, velocity, omega, positions, body_to_rotor, out)
-    return out

@@ -47,3 +47,19 @@ def test_upright_rotor_in_hover_climb_and_headwind():
     assert split_axial(updraft)[2][0, 0] == -3.0  # air rising through the disk: like a descent
     headwind = rotor_air_velocity(I, zero, np.array([[-4.0, 0, 0]]), zero, np.zeros((1, 3)), Rpb)
     assert split_axial(headwind)[0][0, 0] == 4.0
+
+
+def _eq5_einsum(R, v, wind, omega, r, P):
+    """Eq. 5 written out with numpy's einsum and cross: the reference the compiled pass reproduces."""
+    body = np.einsum("nji,nj->ni", R, v - wind)
+    return np.einsum("kij,nkj->nki", P, body[:, None, :] + np.cross(omega[:, None, :], r[None, :, :]))
+
+
+def test_the_compiled_air_velocity_is_the_einsum_form_bit_for_bit():
+    rng = np.random.default_rng(6)
+    r, P = rng.normal(0, 0.3, (4, 3)), rng.normal(size=(4, 3, 3))
+    for n in (1, 7, 1001, 6167):
+        R, v, w = rng.normal(size=(n, 3, 3)), rng.normal(0, 5, (n, 3)), rng.normal(0, 2, (n, 3))
+        for wind in (np.zeros_like(v), rng.normal(0, 3, (n, 3)), rng.normal(0, 3, 3)):
+            want = _eq5_einsum(R, v, wind, w, r, P)
+            assert np.array_equal(rotor_air_velocity(R, v, wind, w, r, P), want)  # einsum's order

@@ -2,8 +2,7 @@
 
 import numpy as np
 
-from factors.kinematics import rotor_air_velocity
-from factorwind.signals.products import drag_model_sums, matvec, rotated_frames, rotor_motion, times_transposed
+from factorwind.signals.products import drag_model_sums, matvec, rotated_frames, times_transposed
 
 
 def test_the_products_are_einsums_in_its_summation_order():
@@ -38,12 +37,3 @@ def test_the_drag_sums_are_the_elementwise_products_summed_by_bincount():
                         axis=1).reshape((n_states,) + x.shape[1:])
         assert np.array_equal(ours, want)  # bit for bit: the same products added in the same order
     assert not sums[1][-1].any()
-
-
-def test_the_rotor_motion_is_rotor_air_velocity_at_zero_wind():
-    rng = np.random.default_rng(6)
-    r, P = rng.normal(0, 0.3, (4, 3)), rng.normal(size=(4, 3, 3))
-    for n in (1, 7, 1001, 6167):
-        R, v, w = rng.normal(size=(n, 3, 3)), rng.normal(0, 5, (n, 3)), rng.normal(0, 2, (n, 3))
-        want = rotor_air_velocity(R, v, np.zeros_like(v), w, r, P)
-        assert np.array_equal(rotor_motion(R, v, w, r, P), want)  # bit for bit (einsum's and np.cross's order)
