@@ -16,9 +16,11 @@ independent reading of the flags the estimate reports.
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
+from factorwind.errors import FactorwindError
 from factorwind.flightlog import read_flight
 
 
@@ -28,22 +30,34 @@ def relative_torque_coefficients(current: np.ndarray, rotor_speed: np.ndarray) -
     return c / np.median(c, axis=1, keepdims=True)
 
 
+def _times(text: str) -> list[float]:
+    try:
+        return [float(s) for s in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds separated by commas, e.g. 10,60.5; got {text!r}") from None
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("flight")
-    ap.add_argument("--at", required=True, help="window start times, s from the flight's start, comma-separated")
+    ap.add_argument("--at", required=True, type=_times,
+                    help="window start times, s from the flight's start, comma-separated")
     ap.add_argument("--window", type=float, default=4.0, help="window length, s (default 4)")
     args = ap.parse_args()
-    esc = read_flight(args.flight).esc
-    if esc.current is None:
-        raise SystemExit(f"{args.flight}: /esc has no current; nothing to compare")
+    try:
+        esc = read_flight(args.flight).esc
+    except FactorwindError as exc:
+        print(f"rotor_departures: {exc}", file=sys.stderr)
+        return 2
+    if esc is None or esc.current is None:
+        raise SystemExit(f"rotor_departures: {args.flight}: no /esc motor current; nothing to compare")
     rel = relative_torque_coefficients(esc.current, esc.rotor_speed)
     t = esc.t - esc.t[0]
     mean = rel.mean(axis=0)
     names = " | ".join(f"rotor {k + 1}" for k in range(rel.shape[1]))
     print(f"| window [s] | {names} |")
     print("|---|" + "---|" * rel.shape[1])
-    for start in (float(s) for s in args.at.split(",")):
+    for start in args.at:
         m = (t >= start) & (t < start + args.window)
         if not m.any():
             print(f"| {start:.0f}–{start + args.window:.0f} | (no /esc samples) |")
